@@ -1,0 +1,449 @@
+"""Pinhole camera with OpenCV distortion: intrinsics, image size, point normalization, resizing.
+
+Conventions (see docs/conventions.md):
+
+- Pixel coordinates are OpenCV's: ``(x, y)`` with the centre of the top-left pixel at ``(0, 0)``.
+- ``K = [[fx, s, cx], [0, fy, cy], [0, 0, 1]]`` in pixels; ``s`` (skew) is normally 0.
+- Normalized coordinates are the undistorted ray ``(X / Z, Y / Z)`` in the camera frame (x right,
+  y down, z forward), dimensionless.
+- Distortion is OpenCV's model ``(k1, k2, p1, p2[, k3[, k4, k5, k6[, s1, s2, s3, s4[, tx, ty]]]])``
+  applied to normalized coordinates, *then* ``K``: ``pixel = K @ distort(x_n)``. OpenCV's own
+  ``undistortPoints`` / ``projectPoints`` ignore the skew entry of ``K``; we always call them with an
+  identity camera matrix and apply the full ``K`` in NumPy, so a skewed ``K`` is handled consistently.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import cv2
+import numpy as np
+
+from epipolar.errors import BackendError, CalibrationError, InputError
+from epipolar.validation import check_intrinsics, check_matrix, check_points, check_positive
+
+#: Lengths OpenCV accepts for a distortion vector (0 = no distortion).
+DIST_LENGTHS = (0, 4, 5, 8, 12, 14)
+
+# undistortPoints runs 5 fixed iterations by default, which leaves errors of 0.1 px and more near the
+# corners of strongly distorted lenses (OpenCV 5.1 docs, note on undistortPoints). Iterate to
+# convergence instead; EPS is measured in the units of the camera matrix passed, here normalized.
+_UNDISTORT_CRITERIA = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-14)
+_IDENTITY = np.eye(3)
+
+
+def _as_calibration_error(func: Any, *args: Any) -> Any:
+    """Call a ``check_*`` helper, re-raising its InputError as a CalibrationError (same message)."""
+    try:
+        return func(*args)
+    except CalibrationError:
+        raise
+    except InputError as exc:
+        raise CalibrationError(str(exc)) from None
+
+
+def _readonly(array: np.ndarray) -> np.ndarray:
+    array = np.array(array, dtype=np.float64, copy=True)
+    array.flags.writeable = False
+    return array
+
+
+def _check_dist(value: Any, name: str = "dist") -> np.ndarray:
+    if value is None:
+        return np.zeros(0)
+    if isinstance(value, (str, bytes)):
+        kind = type(value).__name__
+        raise CalibrationError(f"{name}: expected numeric distortion coefficients, got {kind}")
+    try:
+        array = np.asarray(value)
+    except (TypeError, ValueError):  # ragged nested lists
+        message = f"{name}: expected a flat list of distortion coefficients, got {value!r}"
+        raise CalibrationError(message) from None
+    # (1, k) and (k, 1) are how OpenCV stores them; check_matrix does the dtype and finiteness checks.
+    flat = _as_calibration_error(check_matrix, array.reshape(-1), name, (int(array.size),))
+    if flat.size not in DIST_LENGTHS:
+        raise CalibrationError(
+            f"{name}: expected {', '.join(map(str, DIST_LENGTHS))} OpenCV distortion coefficients, "
+            f"got {flat.size}"
+        )
+    return flat
+
+
+def _check_image_size(value: Any, name: str = "image_size") -> tuple[int, int] | None:
+    if value is None:
+        return None
+    if isinstance(value, (str, bytes, Mapping)) or not hasattr(value, "__len__") or len(value) != 2:
+        raise CalibrationError(f"{name}: expected (width, height), got {value!r}")
+    size = []
+    for label, number in zip(("width", "height"), value, strict=True):
+        numeric = isinstance(number, (int, float, np.integer, np.floating))
+        if isinstance(number, (bool, np.bool_)) or not numeric:
+            raise CalibrationError(f"{name}: expected an integer {label}, got {number!r}")
+        if not np.isfinite(number) or number != int(number) or number <= 0:
+            raise CalibrationError(f"{name}: expected a positive integer {label}, got {number!r}")
+        size.append(int(number))
+    return size[0], size[1]
+
+
+@dataclass(frozen=True, eq=False)
+class Camera:
+    """A pinhole camera with optional OpenCV distortion.
+
+    Attributes
+    ----------
+    K : ndarray of shape (3, 3)
+        Intrinsic matrix ``[[fx, s, cx], [0, fy, cy], [0, 0, 1]]``, pixels. Stored as a read-only float64
+        copy, rescaled so that ``K[2, 2] == 1``.
+    dist : ndarray of shape (k,)
+        OpenCV distortion coefficients ``(k1, k2, p1, p2[, k3[, ...]])``, k in {0, 4, 5, 8, 12, 14};
+        empty (the default) means none. Read-only float64 copy; (1, k) and (k, 1) inputs are flattened.
+    image_size : tuple of int (width, height) or None
+        Size in pixels of the images the calibration is valid for; None when unknown.
+    name : str
+        Free label used in messages and reports.
+
+    Two cameras are equal when K, dist (same length), image size and name are equal. Cameras are
+    immutable, so they are hashable.
+    """
+
+    K: np.ndarray
+    dist: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    image_size: tuple[int, int] | None = None
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        K = _as_calibration_error(check_intrinsics, self.K, "K")
+        dist = _check_dist(self.dist, "dist")
+        size = _check_image_size(self.image_size, "image_size")
+        if not isinstance(self.name, str):
+            raise CalibrationError(f"name: expected a string, got {type(self.name).__name__}")
+        # frozen dataclass: bypass __setattr__ once, here, to store the validated copies.
+        object.__setattr__(self, "K", _readonly(K))
+        object.__setattr__(self, "dist", _readonly(dist))
+        object.__setattr__(self, "image_size", size)
+
+    # ----------------------------------------------------------------- identity
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Camera):
+            return NotImplemented
+        return (
+            np.array_equal(self.K, other.K)
+            and np.array_equal(self.dist, other.dist)
+            and self.image_size == other.image_size
+            and self.name == other.name
+        )
+
+    def __hash__(self) -> int:
+        # `+ 0.0` turns -0.0 into 0.0 so that equal cameras (np.array_equal) hash equally.
+        return hash(((self.K + 0.0).tobytes(), (self.dist + 0.0).tobytes(), self.image_size, self.name))
+
+    def __repr__(self) -> str:
+        size = "None" if self.image_size is None else f"{self.image_size[0]}x{self.image_size[1]}"
+        return (
+            f"Camera(fx={self.fx:.6g}, fy={self.fy:.6g}, cx={self.cx:.6g}, cy={self.cy:.6g}, "
+            f"dist={len(self.dist)} coeffs, image_size={size}, name={self.name!r})"
+        )
+
+    # ----------------------------------------------------------- constructors
+    @classmethod
+    def from_intrinsics(
+        cls,
+        fx: float,
+        fy: float,
+        cx: float,
+        cy: float,
+        dist: Any = None,
+        image_size: tuple[int, int] | None = None,
+        name: str = "",
+    ) -> Camera:
+        """Build a camera from focal lengths and principal point (pixels), zero skew.
+
+        Parameters
+        ----------
+        fx, fy : float
+            Focal lengths in pixels, > 0.
+        cx, cy : float
+            Principal point in pixels (OpenCV convention, pixel centres at integers).
+        dist : array-like of shape (k,), optional
+            OpenCV distortion coefficients.
+        image_size : (width, height), optional
+        name : str
+        """
+        fx = _as_calibration_error(check_positive, fx, "fx")
+        fy = _as_calibration_error(check_positive, fy, "fy")
+        for label, value in (("cx", cx), ("cy", cy)):
+            try:
+                number = float(value)
+            except (TypeError, ValueError):
+                raise CalibrationError(f"{label}: expected a number, got {value!r}") from None
+            if not np.isfinite(number):
+                raise CalibrationError(f"{label}: expected a finite number, got {value!r}")
+        K = np.array([[fx, 0.0, float(cx)], [0.0, fy, float(cy)], [0.0, 0.0, 1.0]])
+        return cls(K, dist, image_size, name)
+
+    @classmethod
+    def from_shorthand(cls, text: str, image_size: tuple[int, int] | None = None) -> Camera:
+        """Parse the CLI's ``--K`` value: ``"fx,fy,cx,cy"`` or ``"f,cx,cy"`` (fx = fy = f), pixels.
+
+        Commas and/or spaces separate the numbers: ``"500, 500, 320, 240"`` and ``"500 320 240"`` work.
+        """
+        if not isinstance(text, str):
+            kind = type(text).__name__
+            raise CalibrationError(f"K: expected a string 'fx,fy,cx,cy' or 'f,cx,cy', got {kind}")
+        parts = [part for part in re.split(r"[,\s]+", text.strip()) if part]
+        if len(parts) not in (3, 4):
+            raise CalibrationError(
+                f"K: expected 'fx,fy,cx,cy' or 'f,cx,cy' (3 or 4 numbers), got {len(parts)} in {text!r}"
+            )
+        numbers = []
+        for part in parts:
+            try:
+                number = float(part)
+            except ValueError:
+                message = f"K: expected numbers in 'fx,fy,cx,cy', got {part!r} in {text!r}"
+                raise CalibrationError(message) from None
+            if not np.isfinite(number):
+                raise CalibrationError(f"K: expected finite numbers, got {part!r} in {text!r}")
+            numbers.append(number)
+        if len(numbers) == 3:
+            numbers.insert(0, numbers[0])
+        fx, fy, cx, cy = numbers
+        if fx <= 0 or fy <= 0:
+            message = f"K: expected positive focal lengths, got fx={fx:g}, fy={fy:g} in {text!r}"
+            raise CalibrationError(message)
+        return cls.from_intrinsics(fx, fy, cx, cy, image_size=image_size)
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> Camera:
+        """Inverse of :meth:`to_dict`: keys ``K`` (required), ``dist``, ``image_size``, ``name``."""
+        if not isinstance(data, Mapping):
+            raise CalibrationError(f"camera dict: expected a mapping, got {type(data).__name__}")
+        allowed = {"K", "dist", "image_size", "name"}
+        unknown = sorted(set(map(str, data)) - allowed)
+        if unknown:
+            raise CalibrationError(
+                f"camera dict: unknown key(s) {', '.join(unknown)}; expected {', '.join(sorted(allowed))}"
+            )
+        if "K" not in data:
+            found = ", ".join(map(str, data)) or "none"
+            raise CalibrationError(f"camera dict: missing key 'K'; found {found}")
+        dist = data.get("dist")
+        return cls(data["K"], [] if dist is None else dist, data.get("image_size"), data.get("name", ""))
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict: ``{"name", "K": 3x3 nested lists, "dist": list, "image_size": [w, h] | None}``."""
+        return {
+            "name": self.name,
+            "K": self.K.tolist(),
+            "dist": self.dist.tolist(),
+            "image_size": None if self.image_size is None else list(self.image_size),
+        }
+
+    # ------------------------------------------------------------- properties
+    @property
+    def fx(self) -> float:
+        """Horizontal focal length, px."""
+        return float(self.K[0, 0])
+
+    @property
+    def fy(self) -> float:
+        """Vertical focal length, px."""
+        return float(self.K[1, 1])
+
+    @property
+    def cx(self) -> float:
+        """Principal point x, px."""
+        return float(self.K[0, 2])
+
+    @property
+    def cy(self) -> float:
+        """Principal point y, px."""
+        return float(self.K[1, 2])
+
+    @property
+    def focal(self) -> float:
+        """Mean focal length ``(fx + fy) / 2``, px: converts a pixel threshold to normalized units."""
+        return 0.5 * (self.fx + self.fy)
+
+    @property
+    def has_distortion(self) -> bool:
+        """True when any distortion coefficient is nonzero."""
+        return bool(np.any(self.dist != 0))
+
+    # ----------------------------------------------------------------- points
+    def _pixels_to_plane(self, pts: np.ndarray) -> np.ndarray:
+        # Exact K^-1 for an upper-triangular K, written out so no matrix inverse rounds anything.
+        y = (pts[:, 1] - self.cy) / self.fy
+        x = (pts[:, 0] - self.cx - self.K[0, 1] * y) / self.fx
+        return np.column_stack([x, y])
+
+    def _plane_to_pixels(self, xy: np.ndarray) -> np.ndarray:
+        u = self.fx * xy[:, 0] + self.K[0, 1] * xy[:, 1] + self.cx
+        v = self.fy * xy[:, 1] + self.cy
+        return np.column_stack([u, v])
+
+    def normalize(self, pts: Any) -> np.ndarray:
+        """Pixel points to undistorted normalized coordinates.
+
+        Parameters
+        ----------
+        pts : array-like of shape (N, 2)
+            Pixel ``(x, y)`` in the (distorted) image; N may be 0.
+
+        Returns
+        -------
+        ndarray of shape (N, 2), float64
+            ``(X / Z, Y / Z)`` of the viewing rays in the camera frame. Without distortion this is
+            exactly ``K^-1 [x, y, 1]``; with distortion, OpenCV's iterative inverse run to convergence
+            (``cv2.undistortPoints``).
+        """
+        pts = check_points(pts, "pts")
+        plane = self._pixels_to_plane(pts)
+        if not self.has_distortion or len(pts) == 0:
+            return plane
+        try:
+            out = cv2.undistortPoints(
+                plane.reshape(-1, 1, 2), _IDENTITY, self.dist, criteria=_UNDISTORT_CRITERIA
+            )
+        except cv2.error as exc:
+            message = f"cv2.undistortPoints failed on {len(pts)} points: {_cv_reason(exc)}"
+            raise BackendError(message) from None
+        return out.reshape(-1, 2).astype(np.float64)
+
+    def undistort_pixels(self, pts: Any) -> np.ndarray:
+        """Pixel points as they would appear in an undistorted image with the same K.
+
+        Parameters
+        ----------
+        pts : array-like of shape (N, 2)
+            Pixel ``(x, y)`` in the distorted image.
+
+        Returns
+        -------
+        ndarray of shape (N, 2), float64
+            Pixels of the ideal pinhole camera ``K`` (``cv2.undistortPoints(..., P=K)``); a copy of the
+            input when the camera has no distortion.
+        """
+        pts = check_points(pts, "pts")
+        if not self.has_distortion:
+            return pts.copy()
+        return self._plane_to_pixels(self.normalize(pts))
+
+    def project(self, points3d: Any) -> np.ndarray:
+        """Project 3D points given in this camera's frame to pixels, with distortion.
+
+        Parameters
+        ----------
+        points3d : array-like of shape (N, 3)
+            Points ``(X, Y, Z)`` in the camera frame (any unit; z forward).
+
+        Returns
+        -------
+        ndarray of shape (N, 2), float64
+            Pixel ``(x, y)``. Rows with ``Z == 0`` are NaN; points behind the camera (``Z < 0``) are
+            projected through the centre like OpenCV does, so check cheirality separately.
+        """
+        sized = hasattr(points3d, "__len__") and not isinstance(points3d, (str, bytes))
+        # check_matrix wants the full shape: take N from the input so only the width is checked.
+        count = len(points3d) if sized else 0
+        X = check_matrix(points3d, "points3d", (count, 3))
+        out = np.full((len(X), 2), np.nan)
+        valid = X[:, 2] != 0
+        plane = X[valid, :2] / X[valid, 2:3]
+        if self.has_distortion and len(plane):
+            obj = np.column_stack([plane, np.ones(len(plane))])
+            try:
+                distorted, _ = cv2.projectPoints(obj, np.zeros(3), np.zeros(3), _IDENTITY, self.dist)
+            except cv2.error as exc:
+                message = f"cv2.projectPoints failed on {len(obj)} points: {_cv_reason(exc)}"
+                raise BackendError(message) from None
+            plane = distorted.reshape(-1, 2).astype(np.float64)
+        out[valid] = self._plane_to_pixels(plane)
+        return out
+
+    # ----------------------------------------------------------------- images
+    def scaled(self, sx: float, sy: float | None = None) -> Camera:
+        """The camera of the image resized by ``sx`` horizontally and ``sy`` (default ``sx``) vertically.
+
+        OpenCV puts pixel centres at integers, so a resize maps the pixel edge ``-0.5`` to ``-0.5`` and
+        a point ``x`` to ``sx * (x + 0.5) - 0.5`` (this is what ``cv2.resize`` samples). Hence
+        ``fx' = sx * fx``, ``s' = sx * s``, ``cx' = sx * (cx + 0.5) - 0.5`` and the same in y. The image
+        size is rounded like ``cv2.resize(img, None, fx=sx, fy=sy)`` does; distortion is unchanged (it
+        acts on normalized coordinates). For an exact match with ``cv2.resize(img, (w2, h2))`` pass
+        ``sx = w2 / w``, ``sy = h2 / h``.
+
+        Parameters
+        ----------
+        sx : float
+            Horizontal scale factor (new width / old width), > 0.
+        sy : float, optional
+            Vertical scale factor, > 0; defaults to ``sx``.
+        """
+        sx = _as_calibration_error(check_positive, sx, "sx")
+        sy = sx if sy is None else _as_calibration_error(check_positive, sy, "sy")
+        K = self.K.copy()
+        K[0, :] = [sx * K[0, 0], sx * K[0, 1], sx * (K[0, 2] + 0.5) - 0.5]
+        K[1, 1:] = [sy * K[1, 1], sy * (K[1, 2] + 0.5) - 0.5]
+        size = None
+        if self.image_size is not None:
+            # round() is round-half-even, like cvRound in cv2.resize's dsize computation.
+            size = (max(1, round(self.image_size[0] * sx)), max(1, round(self.image_size[1] * sy)))
+        return Camera(K, self.dist, size, self.name)
+
+    def check_image_size(self, width: int, height: int, name: str = "camera") -> None:
+        """Raise CalibrationError when the calibration's image size is known and differs.
+
+        Parameters
+        ----------
+        width, height : int
+            Size in pixels of the image about to be used with this camera.
+        name : str
+            Label of the camera in the message (``"camera1"``, ``"--K1"``...).
+        """
+        width = int(_as_calibration_error(check_positive, width, "width"))
+        height = int(_as_calibration_error(check_positive, height, "height"))
+        if self.image_size is None or self.image_size == (width, height):
+            return
+        W, H = self.image_size
+        message = f"{name}: calibrated for {W}x{H} images, got a {width}x{height} image"
+        ratio = width / W
+        # A uniform resize rounds each side on its own, so allow one pixel of slack per side.
+        if abs(H * ratio - height) <= 1.0 and abs(W * (height / H) - width) <= 1.0:
+            message += f"; looks like the image was resized by {ratio:.6g}: use Camera.scaled({ratio:.6g})"
+        elif (width, height) == (H, W):
+            message += "; width and height are swapped (rotated image?)"
+        raise CalibrationError(message)
+
+
+def as_camera(value: Any, name: str = "camera") -> Camera | None:
+    """Coerce an argument to a Camera.
+
+    Parameters
+    ----------
+    value : Camera, array-like of shape (3, 3), or None
+        A 3x3 array is taken as K with no distortion and unknown image size.
+    name : str
+        Argument name for the error message.
+
+    Returns
+    -------
+    Camera or None
+        None for None, the same object for a Camera.
+    """
+    if value is None or isinstance(value, Camera):
+        return value
+    try:
+        K = check_intrinsics(value, name)
+    except InputError as exc:
+        raise InputError(f"{exc} (expected a Camera, a (3, 3) K or None)") from None
+    return Camera(K)
+
+
+def _cv_reason(exc: BaseException) -> str:
+    """One line from a cv2.error: the message without OpenCV's source path prefix."""
+    text = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+    match = re.search(r"error: \(-?\d+:[^)]*\) (.*)$", text)
+    return match.group(1) if match else text
