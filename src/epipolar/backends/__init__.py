@@ -1,0 +1,26 @@
+"""Robust estimators behind one interface.
+
+A backend turns correspondences into candidate models; ``epipolar.estimate`` validates the input,
+converts thresholds, scores every candidate with our own residuals and builds the ``ModelFit``. So
+residuals and inlier masks mean the same thing whatever backend produced the matrix.
+
+``BACKENDS`` is the registry the options and the CLI read their choices from.
+"""
+
+from __future__ import annotations
+
+from epipolar.backends.base import Backend, RansacSettings, RawFit
+from epipolar.backends.opencv import OpenCVBackend
+from epipolar.backends.poselib_backend import PoseLibBackend
+
+BACKENDS: dict[str, Backend] = {
+    "poselib": PoseLibBackend(),
+    "opencv-usac-accurate": OpenCVBackend("opencv-usac-accurate"),
+    "opencv-usac-magsac": OpenCVBackend("opencv-usac-magsac"),
+    "opencv-ransac": OpenCVBackend("opencv-ransac"),
+    "opencv-lmeds": OpenCVBackend("opencv-lmeds"),
+}
+
+DEFAULT_BACKEND = "poselib"
+
+__all__ = ["BACKENDS", "DEFAULT_BACKEND", "Backend", "RansacSettings", "RawFit"]

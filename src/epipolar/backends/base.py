@@ -1,0 +1,70 @@
+"""The backend interface: what every robust estimator must provide."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class RansacSettings:
+    """Settings every backend understands.
+
+    Attributes:
+        seed: random seed; the same seed and input give the same model.
+        confidence: RANSAC success probability.
+        max_iterations: upper bound on RANSAC iterations.
+    """
+
+    seed: int = 0
+    confidence: float = 0.9999
+    max_iterations: int = 10000
+
+
+@dataclass(frozen=True)
+class RawFit:
+    """What a backend returns before scoring.
+
+    Attributes:
+        candidates: (3, 3) candidate models (OpenCV can return several stacked); empty on failure.
+        iterations: iterations the backend reported, if any.
+        message: why it failed, when ``candidates`` is empty.
+        R, t: cam2_from_cam1 pose for an E fit when the backend computed one (PoseLib).
+    """
+
+    candidates: list[np.ndarray] = field(default_factory=list)
+    iterations: int | None = None
+    message: str = ""
+    R: np.ndarray | None = None
+    t: np.ndarray | None = None
+
+
+class Backend(Protocol):
+    """A robust estimator of F, E and H.
+
+    All points are (N, 2) float64 pixels; E's points are already undistorted, with K1, K2 (3, 3)
+    pinhole intrinsics. ``threshold_px`` is in pixels of the images; a backend that works in
+    normalized coordinates converts it itself.
+    """
+
+    name: str
+
+    def fundamental(
+        self, pts1: np.ndarray, pts2: np.ndarray, threshold_px: float, settings: RansacSettings
+    ) -> RawFit: ...
+
+    def essential(
+        self,
+        pts1: np.ndarray,
+        pts2: np.ndarray,
+        K1: np.ndarray,
+        K2: np.ndarray,
+        threshold_px: float,
+        settings: RansacSettings,
+    ) -> RawFit: ...
+
+    def homography(
+        self, pts1: np.ndarray, pts2: np.ndarray, threshold_px: float, settings: RansacSettings
+    ) -> RawFit: ...

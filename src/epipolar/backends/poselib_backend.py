@@ -1,0 +1,67 @@
+"""PoseLib's LO-RANSAC estimators with non-linear refinement (Larsson et al.)."""
+
+from __future__ import annotations
+
+import numpy as np
+import poselib
+
+from epipolar.backends.base import RansacSettings, RawFit
+from epipolar.geometry.homogeneous import skew
+
+
+def _ransac_options(threshold_px: float, settings: RansacSettings) -> dict:
+    return {
+        "max_epipolar_error": float(threshold_px),
+        "max_reproj_error": float(threshold_px),
+        "seed": int(settings.seed),
+        "success_prob": float(settings.confidence),
+        "max_iterations": int(settings.max_iterations),
+        # PoseLib's default of 1000 is also its floor; never ask for more minimum than maximum.
+        "min_iterations": min(1000, int(settings.max_iterations)),
+    }
+
+
+def _pinhole(K: np.ndarray) -> dict:
+    # PoseLib's PINHOLE has no skew: the caller passes skew-free intrinsics (see estimate.py).
+    return {
+        "model": "PINHOLE",
+        "width": 0,
+        "height": 0,
+        "params": [float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2])],
+    }
+
+
+def _failed(info: dict, what: str) -> str:
+    return f"PoseLib {what} found no model with at least the minimal number of inliers"
+
+
+class PoseLibBackend:
+    """``poselib.estimate_relative_pose`` / ``estimate_fundamental`` / ``estimate_homography``."""
+
+    name = "poselib"
+
+    def fundamental(self, pts1, pts2, threshold_px, settings: RansacSettings) -> RawFit:
+        F, info = poselib.estimate_fundamental(pts1, pts2, _ransac_options(threshold_px, settings), {})
+        F = np.asarray(F, dtype=np.float64)
+        if info.get("num_inliers", 0) == 0 or not np.all(np.isfinite(F)) or np.linalg.norm(F) == 0:
+            return RawFit(message=_failed(info, "estimate_fundamental"), iterations=info.get("iterations"))
+        return RawFit([F], iterations=info.get("iterations"))
+
+    def essential(self, pts1, pts2, K1, K2, threshold_px, settings: RansacSettings) -> RawFit:
+        pose, info = poselib.estimate_relative_pose(
+            pts1, pts2, _pinhole(K1), _pinhole(K2), _ransac_options(threshold_px, settings), {}
+        )
+        R = np.asarray(pose.R, dtype=np.float64)
+        t = np.asarray(pose.t, dtype=np.float64)
+        norm = np.linalg.norm(t)
+        if info.get("num_inliers", 0) == 0 or not np.isfinite(norm) or norm == 0:
+            return RawFit(message=_failed(info, "estimate_relative_pose"), iterations=info.get("iterations"))
+        t = t / norm
+        return RawFit([skew(t) @ R], iterations=info.get("iterations"), R=R, t=t)
+
+    def homography(self, pts1, pts2, threshold_px, settings: RansacSettings) -> RawFit:
+        H, info = poselib.estimate_homography(pts1, pts2, _ransac_options(threshold_px, settings), {})
+        H = np.asarray(H, dtype=np.float64)
+        if info.get("num_inliers", 0) == 0 or not np.all(np.isfinite(H)) or abs(np.linalg.det(H)) < 1e-300:
+            return RawFit(message=_failed(info, "estimate_homography"), iterations=info.get("iterations"))
+        return RawFit([H], iterations=info.get("iterations"))

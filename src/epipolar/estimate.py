@@ -1,0 +1,204 @@
+"""Robust estimation of F, E and H with pluggable backends.
+
+Thresholds are always pixels of the input images. Whatever backend produced a matrix, we score it
+ourselves: residuals are Sampson distances in px for F and E (E through ``F = K2^-T E K1^-1`` on
+undistorted pixels) and symmetric transfer distances in px for H, and ``inliers`` is exactly
+``residuals <= threshold_px``. When a backend returns several candidates (OpenCV's stacked
+solutions) the one with the most inliers wins.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from epipolar.backends import BACKENDS, DEFAULT_BACKEND, Backend, RansacSettings, RawFit
+from epipolar.camera import Camera
+from epipolar.errors import InputError
+from epipolar.geometry import (
+    fundamental_from_essential,
+    normalize_up_to_scale,
+    sampson_distance,
+    to_homogeneous,
+)
+from epipolar.geometry.homography import homography_sampson_distance
+from epipolar.results import ModelFit
+from epipolar.validation import check_point_pair, check_positive
+
+#: Minimal sample sizes (five-point E, seven-point F, four-point H).
+MIN_POINTS = {"E": 5, "F": 7, "H": 4}
+
+#: H's Sampson distance has 2 degrees of freedom, F's and E's one. To compare their inlier counts
+#: fairly, H gets the threshold with the same chi-square tail probability: sqrt(5.991 / 3.841), the
+#: 95 % quantiles ORB-SLAM uses for its H-vs-F model selection (Mur-Artal et al. 2015, IV-B).
+H_THRESHOLD_FACTOR = float(np.sqrt(5.991 / 3.841))
+
+
+def get_backend(name: str | None) -> Backend:
+    """Look a backend up in the registry (None means the default)."""
+    key = DEFAULT_BACKEND if name is None else name
+    if key not in BACKENDS:
+        raise InputError(f"backend: expected one of {sorted(BACKENDS)}, got {name!r}")
+    return BACKENDS[key]
+
+
+def failed_fit(
+    kind: str,
+    n: int,
+    threshold_px: float,
+    backend: str,
+    message: str,
+    seconds: float = 0.0,
+    iterations: int | None = None,
+) -> ModelFit:
+    """A ModelFit that records why no model exists (all residuals inf, no inliers)."""
+    return ModelFit(
+        kind=kind,
+        matrix=None,
+        inliers=np.zeros(n, dtype=bool),
+        residuals=np.full(n, np.inf),
+        threshold_px=threshold_px,
+        backend=backend,
+        iterations=iterations,
+        seconds=seconds,
+        ok=False,
+        message=message,
+    )
+
+
+def fit_fundamental(
+    pts1, pts2, threshold: float = 1.0, backend: str | None = None, settings: RansacSettings | None = None
+) -> ModelFit:
+    """Estimate the fundamental matrix robustly.
+
+    Args:
+        pts1, pts2: (N, 2) pixel (x, y) correspondences, N >= 7.
+        threshold: inlier threshold on the Sampson distance, px.
+        backend: a key of ``epipolar.backends.BACKENDS`` (None = default).
+        settings: seed, confidence, iteration limit.
+
+    Returns:
+        ModelFit of kind "F" with ``x2^T F x1 = 0``; ``ok`` False (and a message) when the backend
+        found nothing.
+    """
+    pts1, pts2 = check_point_pair(pts1, pts2, min_count=MIN_POINTS["F"])
+    threshold = check_positive(threshold, "threshold")
+    engine = get_backend(backend)
+    start = time.perf_counter()
+    raw = engine.fundamental(pts1, pts2, threshold, settings or RansacSettings())
+    return _score(
+        raw, "F", pts1, pts2, threshold, engine.name, start, lambda M: sampson_distance(M, pts1, pts2)
+    )
+
+
+def fit_essential(
+    pts1,
+    pts2,
+    camera1: Camera,
+    camera2: Camera,
+    threshold: float = 1.0,
+    backend: str | None = None,
+    settings: RansacSettings | None = None,
+) -> ModelFit:
+    """Estimate the essential matrix robustly from pixel points and two calibrated cameras.
+
+    Points are undistorted with each camera first; the threshold stays in pixels (a backend that
+    works in normalized coordinates divides it by the mean focal length).
+
+    Args:
+        pts1, pts2: (N, 2) pixel (x, y) correspondences in the (distorted) input images, N >= 5.
+        camera1, camera2: the cameras of image 1 and image 2.
+        threshold: inlier threshold on the Sampson distance, px.
+
+    Returns:
+        ModelFit of kind "E" with ``x2n^T E x1n = 0`` on normalized coordinates; R, t filled when
+        the backend returned the pose (PoseLib).
+    """
+    pts1, pts2 = check_point_pair(pts1, pts2, min_count=MIN_POINTS["E"])
+    threshold = check_positive(threshold, "threshold")
+    engine = get_backend(backend)
+    start = time.perf_counter()
+    K1, K2 = _skew_free(camera1), _skew_free(camera2)
+    und1 = to_homogeneous(camera1.normalize(pts1)) @ K1[:2].T
+    und2 = to_homogeneous(camera2.normalize(pts2)) @ K2[:2].T
+    raw = engine.essential(und1, und2, K1, K2, threshold, settings or RansacSettings())
+    return _score(
+        raw,
+        "E",
+        pts1,
+        pts2,
+        threshold,
+        engine.name,
+        start,
+        lambda M: sampson_distance(fundamental_from_essential(M, K1, K2), und1, und2),
+    )
+
+
+def fit_homography(
+    pts1, pts2, threshold: float = 1.0, backend: str | None = None, settings: RansacSettings | None = None
+) -> ModelFit:
+    """Estimate a homography ``x2 ~ H x1`` robustly.
+
+    Args:
+        pts1, pts2: (N, 2) pixel correspondences, N >= 4.
+        threshold: inlier threshold on the homography Sampson distance (the 4D geometric distance of
+            the pair to H, px).
+
+    Returns:
+        ModelFit of kind "H"; residuals are homography Sampson distances in px.
+    """
+    pts1, pts2 = check_point_pair(pts1, pts2, min_count=MIN_POINTS["H"])
+    threshold = check_positive(threshold, "threshold")
+    engine = get_backend(backend)
+    start = time.perf_counter()
+    # Backends threshold the one-image transfer error, about sqrt(2) times the 4D distance when the
+    # noise is shared by both images; give them that much so they keep every point we would accept.
+    raw = engine.homography(pts1, pts2, threshold * np.sqrt(2.0), settings or RansacSettings())
+    return _score(
+        raw,
+        "H",
+        pts1,
+        pts2,
+        threshold,
+        engine.name,
+        start,
+        lambda M: homography_sampson_distance(M, pts1, pts2),
+    )
+
+
+def _score(raw: RawFit, kind, pts1, pts2, threshold, backend, start, residual_fn) -> ModelFit:
+    n = pts1.shape[0]
+    best = None
+    for candidate in raw.candidates:
+        residuals = residual_fn(candidate)
+        inliers = residuals <= threshold
+        if best is None or np.count_nonzero(inliers) > np.count_nonzero(best[1]):
+            best = (candidate, inliers, residuals)
+    seconds = time.perf_counter() - start
+    if best is None:
+        return failed_fit(kind, n, threshold, backend, raw.message or "no model", seconds, raw.iterations)
+    matrix, inliers, residuals = best
+    return ModelFit(
+        kind=kind,
+        matrix=normalize_up_to_scale(matrix),
+        inliers=inliers,
+        residuals=residuals,
+        threshold_px=threshold,
+        backend=backend,
+        iterations=raw.iterations,
+        seconds=seconds,
+        R=raw.R,
+        t=raw.t,
+    )
+
+
+def _skew_free(camera: Camera) -> np.ndarray:
+    """The camera's K without skew: backends take undistorted pixels of this ideal pinhole camera.
+
+    Re-projecting normalized points with it keeps the geometry exact (E is defined on normalized
+    coordinates) while letting PoseLib's PINHOLE model, which has no skew term, be used directly.
+    """
+    K = np.array(camera.K, dtype=np.float64)
+    K[0, 1] = 0.0
+    return K

@@ -1,0 +1,183 @@
+"""Feature detection and matching.
+
+Registries, not flags: ``DETECTORS`` maps a name to a factory, and every user-facing list of choices
+(CLI, options validation) is read from it. Images are converted to grayscale once, by the caller.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from epipolar.errors import BackendError, InputError
+from epipolar.results import Matches
+
+
+@dataclass(frozen=True)
+class DetectorSpec:
+    """How to build one OpenCV detector and compare its descriptors."""
+
+    create: Callable[[int], cv2.Feature2D]
+    norm: int  # cv2.NORM_HAMMING for binary descriptors, cv2.NORM_L2 for float ones
+
+
+def _create_orb(max_features: int) -> cv2.Feature2D:
+    # FAST threshold 20 and 8 levels at 1.2 are OpenCV's (and ORB-SLAM's) defaults.
+    return cv2.ORB_create(nfeatures=max_features)
+
+
+def _create_sift(max_features: int) -> cv2.Feature2D:
+    return cv2.SIFT_create(nfeatures=max_features)
+
+
+def _create_akaze(max_features: int) -> cv2.Feature2D:
+    # AKAZE has no feature budget; the strongest responses are kept after detection instead.
+    # In OpenCV 5 contrib wheels AKAZE lives in xfeatures2d.
+    factory = getattr(cv2, "AKAZE_create", None) or cv2.xfeatures2d.AKAZE_create
+    return factory()
+
+
+DETECTORS: dict[str, DetectorSpec] = {
+    "orb": DetectorSpec(_create_orb, cv2.NORM_HAMMING),
+    "sift": DetectorSpec(_create_sift, cv2.NORM_L2),
+    "akaze": DetectorSpec(_create_akaze, cv2.NORM_HAMMING),
+}
+
+
+@dataclass(frozen=True, eq=False)
+class Features:
+    """Keypoints of one image.
+
+    Attributes:
+        pts: (K, 2) float64 pixel (x, y) at the input image's resolution.
+        descriptors: (K, D) uint8 (binary) or float32 descriptors.
+        responses: (K,) detector response, larger is stronger.
+        sizes: (K,) keypoint diameter in px (input resolution).
+        detector: registry name.
+    """
+
+    pts: np.ndarray
+    descriptors: np.ndarray
+    responses: np.ndarray
+    sizes: np.ndarray
+    detector: str
+
+    def __len__(self) -> int:
+        return int(self.pts.shape[0])
+
+
+def detect(gray: np.ndarray, detector: str = "orb", max_features: int = 4000, scale: float = 1.0) -> Features:
+    """Detect keypoints and compute descriptors on a grayscale image.
+
+    Args:
+        gray: (H, W) uint8 image.
+        detector: a key of ``DETECTORS``.
+        max_features: feature budget (the strongest are kept).
+        scale: the factor ``gray`` was resized by from the input image; keypoints are mapped back to
+            input pixels with the pixel-centre convention ``x = (x' + 0.5) / scale - 0.5``.
+
+    Returns:
+        Features with coordinates in input-image pixels.
+    """
+    if detector not in DETECTORS:
+        raise InputError(f"detector: expected one of {sorted(DETECTORS)}, got {detector!r}")
+    if gray.ndim != 2 or gray.dtype != np.uint8:
+        raise InputError(f"gray: expected a (H, W) uint8 image, got {gray.shape} {gray.dtype}")
+    spec = DETECTORS[detector]
+    try:
+        keypoints, descriptors = spec.create(max_features).detectAndCompute(gray, None)
+    except cv2.error as exc:
+        raise BackendError(f"{detector} detection failed in OpenCV: {exc.err}") from None
+    if descriptors is None or len(keypoints) == 0:
+        width = 32 if spec.norm == cv2.NORM_HAMMING else 128
+        dtype = np.uint8 if spec.norm == cv2.NORM_HAMMING else np.float32
+        return Features(np.zeros((0, 2)), np.zeros((0, width), dtype), np.zeros(0), np.zeros(0), detector)
+    pts = np.array([kp.pt for kp in keypoints], dtype=np.float64)
+    responses = np.array([kp.response for kp in keypoints], dtype=np.float64)
+    sizes = np.array([kp.size for kp in keypoints], dtype=np.float64)
+    if len(keypoints) > max_features:  # AKAZE ignores the budget
+        keep = np.argsort(-responses, kind="stable")[:max_features]
+        pts, descriptors, responses, sizes = pts[keep], descriptors[keep], responses[keep], sizes[keep]
+    if scale != 1.0:
+        pts = (pts + 0.5) / scale - 0.5
+        sizes = sizes / scale
+    return Features(pts, descriptors, responses, sizes, detector)
+
+
+def match(
+    features1: Features,
+    features2: Features,
+    ratio: float | None = 0.8,
+    cross_check: bool = False,
+    top_k: int | None = None,
+) -> Matches:
+    """Match descriptors by brute force with Lowe's ratio test and optional mutual check.
+
+    Args:
+        features1, features2: keypoints of image 1 and image 2 (same detector).
+        ratio: keep a match when best / second-best distance < ratio (Lowe 2004 uses 0.8);
+            None disables the test.
+        cross_check: also require the match to be the best one from image 2 back to image 1.
+        top_k: keep at most this many matches, smallest descriptor distance first, before RANSAC.
+
+    Returns:
+        Matches with ``ratios`` filled and ``counts`` for every stage.
+    """
+    if features1.detector != features2.detector:
+        raise InputError(
+            f"features2: expected the same detector as features1 ({features1.detector!r}), "
+            f"got {features2.detector!r}"
+        )
+    norm = DETECTORS[features1.detector].norm
+    counts = {"keypoints1": len(features1), "keypoints2": len(features2)}
+    matcher_name = "bf" + ("+ratio" if ratio else "") + ("+cross" if cross_check else "")
+    if len(features1) < 2 or len(features2) < 2:
+        counts.update(candidates=0, after_ratio=0, after_cross_check=0, matches=0)
+        return _matches(
+            features1, features2, np.zeros((0, 2), np.int64), np.zeros(0), np.zeros(0), matcher_name, counts
+        )
+    matcher = cv2.BFMatcher(norm, crossCheck=False)
+    try:
+        knn = matcher.knnMatch(features1.descriptors, features2.descriptors, k=2)
+    except cv2.error as exc:
+        raise BackendError(f"descriptor matching failed in OpenCV: {exc.err}") from None
+    pairs = [m for m in knn if len(m) == 2]
+    query = np.array([m[0].queryIdx for m in pairs], dtype=np.int64)
+    train = np.array([m[0].trainIdx for m in pairs], dtype=np.int64)
+    best = np.array([m[0].distance for m in pairs], dtype=np.float64)
+    second = np.array([m[1].distance for m in pairs], dtype=np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratios = np.where(second > 0, best / second, 1.0)
+    counts["candidates"] = int(query.size)
+    keep = ratios < ratio if ratio else np.ones(query.size, dtype=bool)
+    counts["after_ratio"] = int(np.count_nonzero(keep))
+    if cross_check:
+        back = matcher.match(features2.descriptors, features1.descriptors)
+        best_back = np.full(len(features2), -1, dtype=np.int64)
+        for m in back:
+            best_back[m.queryIdx] = m.trainIdx
+        keep &= best_back[train] == query
+    counts["after_cross_check"] = int(np.count_nonzero(keep))
+    order = np.flatnonzero(keep)
+    order = order[np.argsort(best[order], kind="stable")]
+    if top_k is not None:
+        order = order[:top_k]
+    counts["matches"] = int(order.size)
+    indices = np.stack([query[order], train[order]], axis=1) if order.size else np.zeros((0, 2), np.int64)
+    return _matches(features1, features2, indices, best[order], ratios[order], matcher_name, counts)
+
+
+def _matches(features1, features2, indices, distances, ratios, matcher_name, counts) -> Matches:
+    return Matches(
+        pts1=features1.pts[indices[:, 0]] if len(indices) else np.zeros((0, 2)),
+        pts2=features2.pts[indices[:, 1]] if len(indices) else np.zeros((0, 2)),
+        indices=indices,
+        distances=distances,
+        ratios=ratios,
+        detector=features1.detector,
+        matcher=matcher_name,
+        counts=counts,
+    )

@@ -1,0 +1,127 @@
+import numpy as np
+import pytest
+
+from epipolar.backends import BACKENDS, RansacSettings
+from epipolar.camera import Camera
+from epipolar.errors import InputError
+from epipolar.estimate import fit_essential, fit_fundamental, fit_homography
+from epipolar.geometry import normalize_up_to_scale, pose_error_deg, sampson_distance
+from epipolar.pose import recover_pose
+from epipolar.synthetic import make_scene
+
+ALL_BACKENDS = sorted(BACKENDS)
+
+
+def _cameras(scene):
+    return Camera(scene.K1, image_size=scene.image_size), Camera(scene.K2, image_size=scene.image_size)
+
+
+@pytest.mark.parametrize("backend", ALL_BACKENDS)
+def test_essential_on_clean_scene_is_exact(backend):
+    scene = make_scene(seed=11, n_points=150)
+    cam1, cam2 = _cameras(scene)
+    fit = fit_essential(scene.pts1, scene.pts2, cam1, cam2, threshold=1.0, backend=backend)
+    assert fit.ok and fit.kind == "E" and fit.backend == backend
+    assert fit.inliers.all()
+    # PoseLib refines to machine precision; OpenCV stops at ~1e-5 px without a final polish.
+    tolerance = 1e-6 if backend == "poselib" else 1e-3
+    assert np.max(fit.residuals) < tolerance
+    pose = recover_pose(fit, scene.pts1, scene.pts2, cam1, cam2)
+    assert pose_error_deg(pose.R, pose.t, scene.R, scene.t) < tolerance
+    assert pose.in_front.all()
+
+
+@pytest.mark.parametrize("backend", ALL_BACKENDS)
+def test_fundamental_on_clean_scene_matches_ground_truth(backend):
+    scene = make_scene(seed=12, n_points=150, focal2=650.0)
+    fit = fit_fundamental(scene.pts1, scene.pts2, threshold=1.0, backend=backend)
+    assert fit.ok and fit.inliers.all()
+    tolerance = 1e-6 if backend == "poselib" else 1e-3
+    assert np.max(fit.residuals) < tolerance
+    assert np.allclose(normalize_up_to_scale(fit.matrix), scene.F, atol=tolerance)
+
+
+# Backends with local optimization on all inliers reach < 1 deg; plain RANSAC / MAGSAC stop at the
+# best minimal sample's model and are looser (the gap the pose benchmark measures on real data).
+@pytest.mark.parametrize(
+    "backend, max_error_deg",
+    [
+        ("poselib", 1.0),
+        ("opencv-usac-accurate", 1.0),
+        ("opencv-usac-magsac", 3.0),
+        ("opencv-ransac", 3.0),
+    ],
+)
+def test_noise_and_outliers_pose_error_and_inlier_recall(backend, max_error_deg):
+    scene = make_scene(seed=13, n_points=400, noise_px=0.5, outlier_ratio=0.3)
+    cam1, cam2 = _cameras(scene)
+    fit = fit_essential(scene.pts1, scene.pts2, cam1, cam2, threshold=1.5, backend=backend)
+    pose = recover_pose(fit, scene.pts1, scene.pts2, cam1, cam2)
+    assert pose_error_deg(pose.R, pose.t, scene.R, scene.t) < max_error_deg
+    recall = np.count_nonzero(fit.inliers & scene.is_inlier) / np.count_nonzero(scene.is_inlier)
+    precision = np.count_nonzero(fit.inliers & scene.is_inlier) / fit.num_inliers
+    assert recall > 0.9 and precision > 0.95
+
+
+def test_residuals_are_sampson_px_and_inliers_the_threshold():
+    scene = make_scene(seed=14, n_points=200, noise_px=1.0, outlier_ratio=0.2)
+    fit = fit_fundamental(scene.pts1, scene.pts2, threshold=2.0)
+    assert np.allclose(fit.residuals, sampson_distance(fit.matrix, scene.pts1, scene.pts2))
+    assert np.array_equal(fit.inliers, fit.residuals <= 2.0)
+
+
+def test_homography_of_a_plane():
+    scene = make_scene(seed=15, n_points=120, planar=True)
+    fit = fit_homography(scene.pts1, scene.pts2, threshold=1.0)
+    assert fit.ok and fit.inliers.all() and np.max(fit.residuals) < 1e-6
+    assert np.allclose(fit.matrix, normalize_up_to_scale(scene.H), atol=1e-6)
+
+
+def test_seeded_results_are_identical():
+    scene = make_scene(seed=16, n_points=300, noise_px=0.7, outlier_ratio=0.4)
+    cam1, cam2 = _cameras(scene)
+    for backend in ALL_BACKENDS:
+        a = fit_essential(scene.pts1, scene.pts2, cam1, cam2, 1.0, backend, RansacSettings(seed=3))
+        b = fit_essential(scene.pts1, scene.pts2, cam1, cam2, 1.0, backend, RansacSettings(seed=3))
+        assert np.array_equal(a.matrix, b.matrix) and np.array_equal(a.inliers, b.inliers), backend
+
+
+def test_distortion_is_removed_before_estimating_e():
+    scene = make_scene(seed=17, n_points=200)
+    dist = np.array([-0.25, 0.08, 0.0, 0.0, 0.0])
+    cam = Camera(scene.K1, dist=dist, image_size=scene.image_size)
+    # Re-project the true points with distortion; E must still fit them exactly after undistortion.
+    X2 = scene.points3d @ scene.R.T + scene.baseline * scene.t
+    pts1, pts2 = cam.project(scene.points3d), cam.project(X2)
+    fit = fit_essential(pts1, pts2, cam, cam, threshold=0.5)
+    assert fit.inliers.all() and np.max(fit.residuals) < 1e-4
+    naive = fit_essential(pts1, pts2, Camera(scene.K1), Camera(scene.K1), threshold=0.5)
+    assert naive.num_inliers < fit.num_inliers
+
+
+def test_degenerate_input_is_a_failed_fit_not_an_exception():
+    pts = np.tile([[100.0, 200.0]], (20, 1))
+    for backend in ALL_BACKENDS:
+        fit = fit_fundamental(pts, pts + 5.0, backend=backend)
+        assert not fit.ok or fit.num_inliers == 20, backend  # identical points: nothing to estimate
+        if not fit.ok:
+            assert fit.message and fit.matrix is None and not fit.inliers.any()
+
+
+def test_bad_input_raises_input_error_naming_the_argument():
+    scene = make_scene(seed=18, n_points=20)
+    cam = Camera(scene.K1)
+    with pytest.raises(InputError, match="pts1, pts2"):
+        fit_fundamental(scene.pts1[:10], scene.pts2)
+    with pytest.raises(InputError, match="at least 7"):
+        fit_fundamental(scene.pts1[:6], scene.pts2[:6])
+    with pytest.raises(InputError, match="at least 5"):
+        fit_essential(scene.pts1[:4], scene.pts2[:4], cam, cam)
+    bad = scene.pts1.copy()
+    bad[3, 0] = np.nan
+    with pytest.raises(InputError, match="pts1"):
+        fit_fundamental(bad, scene.pts2)
+    with pytest.raises(InputError, match="threshold"):
+        fit_fundamental(scene.pts1, scene.pts2, threshold=-1)
+    with pytest.raises(InputError, match="backend"):
+        fit_fundamental(scene.pts1, scene.pts2, backend="magic")

@@ -1,0 +1,69 @@
+import cv2
+import numpy as np
+import pytest
+
+from epipolar.errors import InputError
+from epipolar.features import DETECTORS, detect, match
+from epipolar.io.images import to_gray
+
+
+@pytest.mark.parametrize("name", sorted(DETECTORS))
+def test_every_detector_finds_and_matches_on_a_real_pair(name, motorcycle):
+    g1, g2 = to_gray(motorcycle.left), to_gray(motorcycle.right)
+    f1, f2 = detect(g1, name, 1500), detect(g2, name, 1500)
+    assert 100 < len(f1) <= 1500 and f1.pts.shape == (len(f1), 2)
+    m = match(f1, f2, ratio=0.8)
+    assert len(m) > 50
+    # A rectified pair: true matches share their row, so most ratio-test survivors do.
+    dy = np.abs(m.pts1[:, 1] - m.pts2[:, 1])
+    assert np.median(dy) < 1.0
+    assert m.counts["keypoints1"] == len(f1) and m.counts["matches"] == len(m)
+    assert np.all(m.ratios < 0.8)
+
+
+def test_orb_matches_agree_with_opencv_bf_ratio(motorcycle):
+    g1, g2 = to_gray(motorcycle.left), to_gray(motorcycle.right)
+    f1, f2 = detect(g1, "orb", 1000), detect(g2, "orb", 1000)
+    m = match(f1, f2, ratio=0.75)
+    knn = cv2.BFMatcher(cv2.NORM_HAMMING).knnMatch(f1.descriptors, f2.descriptors, k=2)
+    expected = {(a.queryIdx, a.trainIdx) for a, b in knn if a.distance < 0.75 * b.distance}
+    assert {tuple(p) for p in m.indices} == expected
+
+
+def test_cross_check_and_top_k_only_remove_matches(motorcycle):
+    g1, g2 = to_gray(motorcycle.left), to_gray(motorcycle.right)
+    f1, f2 = detect(g1, "orb", 1000), detect(g2, "orb", 1000)
+    plain = match(f1, f2)
+    crossed = match(f1, f2, cross_check=True)
+    top = match(f1, f2, top_k=50)
+    assert {tuple(p) for p in crossed.indices} <= {tuple(p) for p in plain.indices}
+    assert len(top) == 50 and np.all(np.diff(top.distances) >= 0)
+    assert np.allclose(top.distances, plain.distances[:50])
+
+
+def test_downscaled_detection_maps_points_back_to_input_pixels(motorcycle):
+    gray = to_gray(motorcycle.left)
+    half = cv2.resize(gray, (gray.shape[1] // 2, gray.shape[0] // 2), interpolation=cv2.INTER_AREA)
+    scale = half.shape[1] / gray.shape[1]
+    small = detect(half, "orb", 500, scale=scale)
+    raw = detect(half, "orb", 500)
+    assert np.allclose(small.pts, (raw.pts + 0.5) / scale - 0.5)
+    assert small.pts[:, 0].max() > half.shape[1]  # really in full-resolution pixels
+
+
+def test_blank_image_gives_no_features_and_no_matches():
+    blank = np.full((200, 300), 128, np.uint8)
+    f = detect(blank, "orb")
+    assert len(f) == 0
+    assert len(match(f, f)) == 0
+
+
+def test_bad_detector_and_images_raise():
+    with pytest.raises(InputError, match="detector"):
+        detect(np.zeros((10, 10), np.uint8), "surf")
+    with pytest.raises(InputError, match="gray"):
+        detect(np.zeros((10, 10, 3), np.uint8), "orb")
+    a = detect(np.zeros((50, 50), np.uint8), "orb")
+    b = detect(np.zeros((50, 50), np.uint8), "sift")
+    with pytest.raises(InputError, match="same detector"):
+        match(a, b)
