@@ -1,0 +1,46 @@
+"""epipolar: two-view geometry you can trust.
+
+``analyze(image1, image2, camera1, camera2)`` runs the whole pipeline and returns a ``TwoViewResult``
+whose ``diagnosis`` says whether to believe it. Conventions: docs/conventions.md.
+"""
+
+from epipolar.camera import Camera
+from epipolar.config import PRESETS, AnalyzeOptions, DiagnosisOptions
+from epipolar.errors import (
+    BackendError,
+    CalibrationError,
+    EpipolarError,
+    ImageError,
+    InputError,
+    OptionError,
+)
+from epipolar.estimate import fit_essential, fit_fundamental, fit_homography
+from epipolar.io.calibration import load_camera
+from epipolar.results import Diagnosis, Matches, ModelFit, Pose, Reason, TwoViewResult
+from epipolar.twoview import analyze
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "PRESETS",
+    "AnalyzeOptions",
+    "BackendError",
+    "CalibrationError",
+    "Camera",
+    "Diagnosis",
+    "DiagnosisOptions",
+    "EpipolarError",
+    "ImageError",
+    "InputError",
+    "Matches",
+    "ModelFit",
+    "OptionError",
+    "Pose",
+    "Reason",
+    "TwoViewResult",
+    "analyze",
+    "fit_essential",
+    "fit_fundamental",
+    "fit_homography",
+    "load_camera",
+]

@@ -1,0 +1,1 @@
+"""Dataset loaders with ground truth, for tests and benchmarks (data is never bundled)."""

@@ -1,0 +1,163 @@
+"""Frozen option records, their validation and named presets.
+
+Unknown option names raise (PoseLib silently ignores them; we don't), with a suggestion when the name
+is close to a real one. Every default is documented where it is declared.
+"""
+
+from __future__ import annotations
+
+import difflib
+from dataclasses import asdict, dataclass, field, fields, replace
+from typing import Any
+
+from epipolar.backends import BACKENDS, DEFAULT_BACKEND
+from epipolar.errors import OptionError
+from epipolar.features import DETECTORS
+
+
+def _choice(name: str, value: Any, registry: dict) -> None:
+    if value not in registry:
+        raise OptionError(f"{name}: expected one of {', '.join(sorted(registry))}, got {value!r}")
+
+
+def _integer(name: str, value: Any, minimum: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise OptionError(f"{name}: expected an integer >= {minimum}, got {value!r}")
+
+
+@dataclass(frozen=True)
+class DiagnosisOptions:
+    """Thresholds of the diagnosis checks (see docs/conventions.md and diagnose.py for their origin)."""
+
+    #: Fewer matches than this make any model impossible (the 8-point minimum).
+    min_matches: int = 8
+    #: Fewer inliers than this are no evidence at all: F has 7 degrees of freedom and fits a handful of
+    #: random matches exactly (COLMAP's two-view ``min_num_inliers = 15``).
+    min_inliers: int = 15
+    #: Fewer inliers than this make the geometry flaky (a weak verdict).
+    weak_inliers: int = 50
+    #: Inlier ratio under this is a fail, under ``weak_inlier_ratio`` a warning.
+    min_inlier_ratio: float = 0.15
+    weak_inlier_ratio: float = 0.35
+    #: Median Sampson distance of inliers above this share of the threshold suggests a wrong
+    #: threshold or model (for well-fitting inliers under Gaussian noise it sits near 0.3-0.4).
+    max_median_residual_share: float = 0.7
+    #: Share of triangulated inliers in front of both cameras (cheirality).
+    min_in_front_share: float = 0.9
+    #: Median triangulation angle in degrees under which the translation direction is unreliable.
+    min_median_triangulation_angle_deg: float = 1.0
+    #: H inliers / F inliers above this means a homography explains the matches
+    #: (COLMAP's ``max_H_inlier_ratio = 0.8``).
+    max_h_inlier_ratio: float = 0.8
+    #: Median displacement of matches under this (px) means the two images are the same view.
+    min_median_flow_px: float = 0.5
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not value >= 0:
+                raise OptionError(f"{f.name}: expected a number >= 0, got {value!r}")
+        for name in ("min_inlier_ratio", "weak_inlier_ratio", "max_h_inlier_ratio", "min_in_front_share"):
+            if getattr(self, name) > 1:
+                raise OptionError(f"{name}: expected a share in [0, 1], got {getattr(self, name)!r}")
+
+
+@dataclass(frozen=True)
+class AnalyzeOptions:
+    """Options of ``epipolar.analyze``.
+
+    Attributes:
+        features: detector name, a key of ``epipolar.features.DETECTORS``.
+        max_features: feature budget per image.
+        max_image_side: detect on a copy downscaled so its longer side is at most this (px);
+            None keeps full resolution. Points are always reported in input-image pixels.
+        ratio: Lowe's ratio-test bound (None disables it).
+        cross_check: keep only mutual nearest neighbours.
+        top_k: keep at most this many matches (best descriptor distance first) before RANSAC.
+        threshold_px: inlier threshold, px of the input images, for F, E and H.
+        backend: robust estimator, a key of ``epipolar.backends.BACKENDS``.
+        seed, confidence, max_iterations: RANSAC settings; the same seed gives the same result.
+        min_triangulation_angle_deg: triangulated points under this angle are not ``valid``.
+        fit_homography: also fit H (needed for the planar / panoramic checks).
+        diagnosis: thresholds of the diagnosis checks.
+    """
+
+    features: str = "orb"
+    max_features: int = 4000
+    max_image_side: int | None = None
+    ratio: float | None = 0.8
+    cross_check: bool = False
+    top_k: int | None = None
+    threshold_px: float = 1.0
+    backend: str = DEFAULT_BACKEND
+    seed: int = 0
+    confidence: float = 0.9999
+    max_iterations: int = 10000
+    min_triangulation_angle_deg: float = 2.0
+    fit_homography: bool = True
+    diagnosis: DiagnosisOptions = field(default_factory=DiagnosisOptions)
+
+    def __post_init__(self) -> None:
+        _choice("features", self.features, DETECTORS)
+        _choice("backend", self.backend, BACKENDS)
+        _integer("max_features", self.max_features, minimum=8)
+        _integer("max_iterations", self.max_iterations, minimum=1)
+        _integer("seed", self.seed, minimum=0)
+        if self.max_image_side is not None:
+            _integer("max_image_side", self.max_image_side, minimum=64)
+        if self.top_k is not None:
+            _integer("top_k", self.top_k, minimum=8)
+        if self.ratio is not None and not (isinstance(self.ratio, (int, float)) and 0 < self.ratio <= 1):
+            raise OptionError(f"ratio: expected a number in (0, 1] or None, got {self.ratio!r}")
+        if not (isinstance(self.threshold_px, (int, float)) and 0 < self.threshold_px < 1e4):
+            raise OptionError(f"threshold_px: expected a pixel threshold > 0, got {self.threshold_px!r}")
+        if not (isinstance(self.confidence, float) and 0 < self.confidence < 1):
+            raise OptionError(f"confidence: expected a probability in (0, 1), got {self.confidence!r}")
+        if not (
+            isinstance(self.min_triangulation_angle_deg, (int, float))
+            and 0 <= self.min_triangulation_angle_deg < 90
+        ):
+            raise OptionError(
+                "min_triangulation_angle_deg: expected degrees in [0, 90), "
+                f"got {self.min_triangulation_angle_deg!r}"
+            )
+        if not isinstance(self.diagnosis, DiagnosisOptions):
+            raise OptionError(f"diagnosis: expected DiagnosisOptions, got {type(self.diagnosis).__name__}")
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+PRESETS: dict[str, AnalyzeOptions] = {
+    "default": AnalyzeOptions(),
+    # Quick look: fewer ORB features on an image downscaled to 1024 px.
+    "fast": AnalyzeOptions(features="orb", max_features=2000, max_image_side=1024),
+    # Best localization: SIFT on an image downscaled to 1600 px.
+    "accurate": AnalyzeOptions(features="sift", max_features=8000, max_image_side=1600),
+}
+
+
+def make_options(
+    options: AnalyzeOptions | None = None, preset: str | None = None, **overrides: Any
+) -> AnalyzeOptions:
+    """Build AnalyzeOptions from a base (an object or a preset name) and keyword overrides.
+
+    Keyword names are fields of AnalyzeOptions or of DiagnosisOptions; any other name raises
+    OptionError with the closest valid names.
+    """
+    if options is not None and preset is not None:
+        raise OptionError("options, preset: give one or the other, not both")
+    if preset is not None:
+        _choice("preset", preset, PRESETS)
+        options = PRESETS[preset]
+    base = options or AnalyzeOptions()
+    top = {f.name for f in fields(AnalyzeOptions)} - {"diagnosis"}
+    diag = {f.name for f in fields(DiagnosisOptions)}
+    unknown = [k for k in overrides if k not in top | diag]
+    if unknown:
+        name = unknown[0]
+        close = difflib.get_close_matches(name, sorted(top | diag), n=3)
+        hint = f"; did you mean {', '.join(close)}?" if close else ""
+        raise OptionError(f"{name}: unknown option{hint}")
+    diagnosis = replace(base.diagnosis, **{k: v for k, v in overrides.items() if k in diag})
+    return replace(base, diagnosis=diagnosis, **{k: v for k, v in overrides.items() if k in top})

@@ -1,0 +1,183 @@
+"""``analyze``: the whole two-view pipeline for one image pair.
+
+images -> grayscale -> features -> matches -> F (+ E with cameras, + H) -> pose and points ->
+diagnosis. Each stage is timed; nothing is computed twice.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from epipolar.backends import RansacSettings
+from epipolar.camera import Camera, as_camera
+from epipolar.config import AnalyzeOptions, make_options
+from epipolar.diagnose import diagnose
+from epipolar.errors import CalibrationError, InputError
+from epipolar.estimate import (
+    H_THRESHOLD_FACTOR,
+    MIN_POINTS,
+    failed_fit,
+    fit_essential,
+    fit_fundamental,
+    fit_homography,
+)
+from epipolar.features import detect, match
+from epipolar.io.images import image_size, load_image, to_gray
+from epipolar.pose import recover_pose
+from epipolar.results import Matches, ModelFit, TwoViewResult
+
+
+def analyze(
+    image1: Any,
+    image2: Any,
+    camera1: Camera | np.ndarray | None = None,
+    camera2: Camera | np.ndarray | None = None,
+    *,
+    matches: Matches | tuple[np.ndarray, np.ndarray] | None = None,
+    options: AnalyzeOptions | None = None,
+    preset: str | None = None,
+    **overrides: Any,
+) -> TwoViewResult:
+    """Analyze one image pair: matches, F / E / H, pose, points and a verdict.
+
+    Args:
+        image1, image2: paths or arrays ((H, W) gray or (H, W, 3) BGR, uint8).
+        camera1: intrinsics of image 1, a ``Camera`` or a (3, 3) K; None for the uncalibrated case.
+        camera2: intrinsics of image 2; defaults to ``camera1`` (one camera moved).
+        matches: skip detection and use these correspondences (a ``Matches`` or ``(pts1, pts2)``,
+            (N, 2) pixels of the input images).
+        options, preset: base options (an ``AnalyzeOptions`` or a preset name from ``config.PRESETS``).
+        **overrides: any field of ``AnalyzeOptions`` or ``DiagnosisOptions`` (e.g. ``features="sift"``,
+            ``threshold_px=2.0``, ``min_inlier_ratio=0.2``); unknown names raise ``OptionError``.
+
+    Returns:
+        TwoViewResult. ``result.pose.R``, ``result.pose.t`` are ``cam2_from_cam1`` with ``|t| = 1``;
+        degenerate input (too few matches, identical images, a plane) is not an exception but a
+        result whose ``diagnosis.verdict`` is "unreliable" or "weak" with the reasons.
+    """
+    start = time.perf_counter()
+    opts = make_options(options, preset, **overrides)
+    timings: dict[str, float] = {}
+
+    tic = time.perf_counter()
+    img1, img2 = load_image(image1, "image1"), load_image(image2, "image2")
+    cam1, cam2 = _cameras(camera1, camera2, image_size(img1), image_size(img2))
+    timings["load"] = time.perf_counter() - tic
+
+    if matches is None:
+        found = _detect_and_match(img1, img2, opts, timings)
+    else:
+        found = matches if isinstance(matches, Matches) else Matches.from_points(*matches)
+
+    tic = time.perf_counter()
+    models = _fit_models(found, cam1, cam2, opts)
+    timings["estimation"] = time.perf_counter() - tic
+
+    tic = time.perf_counter()
+    pose = None
+    if "E" in models:
+        pose = recover_pose(models["E"], found.pts1, found.pts2, cam1, cam2, opts.min_triangulation_angle_deg)
+    timings["pose"] = time.perf_counter() - tic
+
+    tic = time.perf_counter()
+    diagnosis = diagnose(found, models, pose, calibrated=cam1 is not None, options=opts.diagnosis)
+    timings["diagnosis"] = time.perf_counter() - tic
+    timings["total"] = time.perf_counter() - start
+
+    inputs = {
+        "image1": _describe(image1),
+        "image2": _describe(image2),
+        "size1": list(image_size(img1)),
+        "size2": list(image_size(img2)),
+        "calibrated": cam1 is not None,
+        "camera1": None if cam1 is None else cam1.to_dict(),
+        "camera2": None if cam2 is None else cam2.to_dict(),
+        "options": opts.to_dict(),
+    }
+    return TwoViewResult(
+        inputs=inputs, matches=found, models=models, pose=pose, diagnosis=diagnosis, timings=timings
+    )
+
+
+def _cameras(camera1, camera2, size1, size2) -> tuple[Camera | None, Camera | None]:
+    cam1 = as_camera(camera1, "camera1")
+    cam2 = as_camera(camera2, "camera2")
+    if cam1 is None and cam2 is not None:
+        raise InputError("camera1: expected a camera when camera2 is given, got None")
+    if cam1 is None:
+        return None, None
+    if cam2 is None:
+        if size1 != size2:
+            raise CalibrationError(
+                f"camera2: image1 is {size1[0]}x{size1[1]} and image2 is {size2[0]}x{size2[1]}, "
+                "but only one camera was given; pass camera2 for the second image"
+            )
+        cam2 = cam1
+    cam1.check_image_size(*size1, name="camera1")
+    cam2.check_image_size(*size2, name="camera2")
+    return cam1, cam2
+
+
+def _detect_and_match(img1, img2, opts: AnalyzeOptions, timings: dict[str, float]) -> Matches:
+    tic = time.perf_counter()
+    features = []
+    for image in (img1, img2):
+        gray, scale = _working_gray(image, opts.max_image_side)
+        features.append(detect(gray, opts.features, opts.max_features, scale=scale))
+    timings["detection"] = time.perf_counter() - tic
+    tic = time.perf_counter()
+    found = match(features[0], features[1], ratio=opts.ratio, cross_check=opts.cross_check, top_k=opts.top_k)
+    timings["matching"] = time.perf_counter() - tic
+    return found
+
+
+def _working_gray(image: np.ndarray, max_side: int | None) -> tuple[np.ndarray, float]:
+    """Grayscale once, downscaled (INTER_AREA) so the longer side is at most ``max_side``."""
+    gray = to_gray(image)
+    longer = max(gray.shape)
+    if max_side is None or longer <= max_side:
+        return gray, 1.0
+    scale = max_side / longer
+    size = (round(gray.shape[1] * scale), round(gray.shape[0] * scale))
+    resized = cv2.resize(gray, size, interpolation=cv2.INTER_AREA)
+    # The effective scale per axis after rounding; use x's (they differ by < 1 px over the image).
+    return resized, size[0] / gray.shape[1]
+
+
+def _fit_models(
+    found: Matches, cam1: Camera | None, cam2: Camera | None, opts: AnalyzeOptions
+) -> dict[str, ModelFit]:
+    settings = RansacSettings(seed=opts.seed, confidence=opts.confidence, max_iterations=opts.max_iterations)
+    n = len(found)
+    kinds = ["F"] + (["E"] if cam1 is not None else []) + (["H"] if opts.fit_homography else [])
+    models: dict[str, ModelFit] = {}
+    for kind in kinds:
+        # F needs 8 points for RANSAC-type estimation in OpenCV; fewer is "insufficient", not an error.
+        needed = max(MIN_POINTS[kind], opts.diagnosis.min_matches if kind == "F" else MIN_POINTS[kind])
+        if n < needed:
+            models[kind] = failed_fit(
+                kind, n, opts.threshold_px, opts.backend, f"{n} matches, at least {needed} needed"
+            )
+        elif kind == "F":
+            models[kind] = fit_fundamental(found.pts1, found.pts2, opts.threshold_px, opts.backend, settings)
+        elif kind == "E":
+            models[kind] = fit_essential(
+                found.pts1, found.pts2, cam1, cam2, opts.threshold_px, opts.backend, settings
+            )
+        else:
+            models[kind] = fit_homography(
+                found.pts1, found.pts2, opts.threshold_px * H_THRESHOLD_FACTOR, opts.backend, settings
+            )
+    return models
+
+
+def _describe(source: Any) -> str:
+    if isinstance(source, (str, Path)):
+        return str(source)
+    shape = getattr(source, "shape", None)
+    return f"<array {tuple(shape)}>" if shape is not None else f"<{type(source).__name__}>"

@@ -1,0 +1,105 @@
+"""The CLI through its real entry point (a subprocess running the installed console script)."""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import cv2
+import pytest
+
+EPIPOLAR = shutil.which("epipolar", path=str(Path(sys.executable).parent)) or "epipolar"
+
+
+def run(*args, cwd=None):
+    env = dict(os.environ, COLUMNS="160")
+    return subprocess.run(
+        [EPIPOLAR, *map(str, args)], capture_output=True, text=True, cwd=cwd, env=env, timeout=300
+    )
+
+
+@pytest.fixture(scope="module")
+def pair_files(tmp_path_factory, rendered_pair):
+    folder = tmp_path_factory.mktemp("pair")
+    cv2.imwrite(str(folder / "a.png"), rendered_pair.image1)
+    cv2.imwrite(str(folder / "b.png"), rendered_pair.image2)
+    K = rendered_pair.K
+    shorthand = f"{K[0, 0]},{K[1, 1]},{K[0, 2]},{K[1, 2]}"
+    return folder, shorthand
+
+
+def test_analyze_reliable_pair_exits_0_and_writes_json(pair_files):
+    folder, K = pair_files
+    out = folder / "result.json"
+    proc = run("analyze", folder / "a.png", folder / "b.png", "--K", K, "--json", out)
+    assert proc.returncode == 0, proc.stderr
+    assert "RELIABLE" in proc.stdout and "cheirality" in proc.stdout
+    data = json.loads(out.read_text())
+    assert data["verdict"] == "reliable" and "matrix" not in data["models"]["E"]
+
+
+def test_json_to_stdout_is_pure_json_with_matrices(pair_files):
+    folder, K = pair_files
+    proc = run("analyze", folder / "a.png", folder / "b.png", "--K", K, "--json", "-", "--matrices")
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(proc.stdout)
+    assert len(data["pose"]["R"]) == 3 and "RELIABLE" in proc.stderr
+
+
+def test_gate_exit_code_1_for_identical_images(pair_files):
+    folder, K = pair_files
+    proc = run("analyze", folder / "a.png", folder / "a.png", "--K", K, "--quiet")
+    assert proc.returncode == 1 and proc.stdout == ""
+
+
+def test_bad_inputs_exit_2_with_one_line(pair_files, tmp_path):
+    folder, K = pair_files
+    truncated = tmp_path / "cut.png"
+    data = (folder / "a.png").read_bytes()
+    truncated.write_bytes(data[: len(data) // 2])
+    bad_yaml = tmp_path / "cam.yaml"
+    bad_yaml.write_text("%YAML:1.0\n---\nsomething: 1\n")
+    wrong_size = tmp_path / "vga.json"
+    wrong_size.write_text(
+        json.dumps({"fx": 700, "fy": 700, "cx": 320, "cy": 240, "width": 640, "height": 480})
+    )
+    cases = [
+        (["analyze", tmp_path / "nope.png", folder / "b.png"], "nope.png"),
+        (["analyze", truncated, folder / "b.png"], "cut.png"),
+        (["analyze", folder / "a.png", folder / "b.png", "--K", "1,2"], "K"),
+        (["analyze", folder / "a.png", folder / "b.png", "--camera", bad_yaml], "cam.yaml"),
+        (["analyze", folder / "a.png", folder / "b.png", "--camera", wrong_size], "camera1"),
+        (
+            ["analyze", folder / "a.png", folder / "b.png", "--K", "700,700,300,200", "--camera", wrong_size],
+            "--camera",
+        ),
+    ]
+    for args, needle in cases:
+        proc = run(*args)
+        assert proc.returncode == 2, (args, proc.stdout, proc.stderr)
+        lines = [line for line in proc.stderr.strip().splitlines() if line.strip()]
+        assert len(lines) == 1 and needle in lines[0], proc.stderr
+        assert "Traceback" not in proc.stderr
+
+
+def test_usage_errors_exit_2(pair_files):
+    folder, _ = pair_files
+    proc = run("analyze", folder / "a.png", folder / "b.png", "--features", "surf")
+    assert proc.returncode == 2
+    assert run("analyze").returncode == 2
+
+
+def test_debug_shows_the_traceback(tmp_path, pair_files):
+    folder, _ = pair_files
+    proc = run("--debug", "analyze", tmp_path / "nope.png", folder / "b.png")
+    assert proc.returncode != 0 and "Traceback" in proc.stderr
+
+
+def test_demo_checks_the_known_answer(tmp_path):
+    proc = run("demo", "--output", tmp_path / "out")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "all checks passed" in proc.stdout
+    data = json.loads((tmp_path / "out" / "result.json").read_text())
+    assert all(c["passed"] for c in data["demo_checks"]) and len(data["demo_checks"]) >= 4
