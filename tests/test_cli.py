@@ -103,3 +103,12 @@ def test_demo_checks_the_known_answer(tmp_path):
     assert "all checks passed" in proc.stdout
     data = json.loads((tmp_path / "out" / "result.json").read_text())
     assert all(c["passed"] for c in data["demo_checks"]) and len(data["demo_checks"]) >= 4
+
+
+def test_version_and_module_entry_point():
+    import epipolar
+
+    proc = run("--version")
+    assert proc.returncode == 0 and proc.stdout.strip() == f"epipolar {epipolar.__version__}"
+    module = subprocess.run([sys.executable, "-m", "epipolar", "--help"], capture_output=True, text=True)
+    assert module.returncode == 0 and "analyze" in module.stdout

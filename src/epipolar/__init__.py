@@ -4,6 +4,8 @@
 whose ``diagnosis`` says whether to believe it. Conventions: docs/conventions.md.
 """
 
+from importlib import metadata as _metadata
+
 from epipolar.camera import Camera
 from epipolar.config import PRESETS, AnalyzeOptions, DiagnosisOptions
 from epipolar.errors import (
@@ -19,7 +21,10 @@ from epipolar.io.calibration import load_camera
 from epipolar.results import Diagnosis, Matches, ModelFit, Pose, Reason, TwoViewResult
 from epipolar.twoview import analyze
 
-__version__ = "0.1.0"
+try:
+    __version__ = _metadata.version("epipolar")
+except _metadata.PackageNotFoundError:  # running from a source tree that was never installed
+    __version__ = "0.0.0+unknown"
 
 __all__ = [
     "PRESETS",

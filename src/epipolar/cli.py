@@ -66,8 +66,21 @@ def _guarded(command):
     return wrapper
 
 
+def _print_version(value: bool) -> None:
+    if value:
+        from epipolar import __version__
+
+        typer.echo(f"epipolar {__version__}")
+        raise typer.Exit()
+
+
 @app.callback()
-def _main(debug: Annotated[bool, typer.Option("--debug", help="Show tracebacks.")] = False) -> None:
+def _main(
+    debug: Annotated[bool, typer.Option("--debug", help="Show tracebacks.")] = False,
+    version: Annotated[
+        bool, typer.Option("--version", callback=_print_version, is_eager=True, help="Print the version.")
+    ] = False,
+) -> None:
     _state["debug"] = debug
 
 

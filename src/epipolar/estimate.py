@@ -29,10 +29,14 @@ from epipolar.validation import check_point_pair, check_positive
 #: Minimal sample sizes (five-point E, seven-point F, four-point H).
 MIN_POINTS = {"E": 5, "F": 7, "H": 4}
 
-#: H's Sampson distance has 2 degrees of freedom, F's and E's one. To compare their inlier counts
-#: fairly, H gets the threshold with the same chi-square tail probability: sqrt(5.991 / 3.841), the
-#: 95 % quantiles ORB-SLAM uses for its H-vs-F model selection (Mur-Artal et al. 2015, IV-B).
-H_THRESHOLD_FACTOR = float(np.sqrt(5.991 / 3.841))
+#: H's Sampson distance has 2 degrees of freedom, F's and E's one, so at one threshold F keeps more
+#: true matches than H and the H-vs-F inlier ratio reads low. For Gaussian noise the fair factor is
+#: sqrt(5.991 / 3.841) = 1.25 (equal 95 % chi-square quantiles, as in ORB-SLAM's model selection).
+#: Detector noise is heavier-tailed and anisotropic, and F absorbs the part along the epipolar line:
+#: on the shared real pairs, at 1.25 the planar graf1/graf3 and the pure-rotation Suzanne pair read
+#: 0.73-0.76; at 2.0 planar / rotation-only pairs read 0.89-1.04 and 3D scenes (Motorcycle,
+#: fountain) 0.49-0.76, with ORB and SIFT. The diagnosis benchmark is where this is to be tuned.
+H_THRESHOLD_FACTOR = 2.0
 
 
 def get_backend(name: str | None) -> Backend:

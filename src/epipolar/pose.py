@@ -46,9 +46,7 @@ def recover_pose(
     else:
         R, t, in_front, _ = select_pose(np.array(fit.matrix), x1n, x2n)
         points3d = triangulate(R, t, x1n, x2n)
-    with np.errstate(invalid="ignore"):
-        angles = triangulation_angles_deg(R, t, points3d)
-    angles = np.where(np.isfinite(angles), angles, 0.0)
+    angles = triangulation_angles_deg(R, t, points3d)  # 0 for points at infinity
     valid = in_front & (angles >= min_angle_deg)
     return Pose(
         R=R,

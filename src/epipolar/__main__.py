@@ -1,0 +1,5 @@
+"""``python -m epipolar`` runs the command-line tool."""
+
+from epipolar.cli import main
+
+main()
