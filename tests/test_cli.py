@@ -75,6 +75,7 @@ def test_bad_inputs_exit_2_with_one_line(pair_files, tmp_path):
             ["analyze", folder / "a.png", folder / "b.png", "--K", "700,700,300,200", "--camera", wrong_size],
             "--camera",
         ),
+        (["analyze", folder / "a.png", folder / "b.png", "--threshold", "-1"], "--threshold"),
     ]
     for args, needle in cases:
         proc = run(*args)

@@ -18,7 +18,7 @@ from rich.console import Console
 
 from epipolar.backends import BACKENDS
 from epipolar.config import PRESETS
-from epipolar.errors import EpipolarError
+from epipolar.errors import EpipolarError, OptionError
 from epipolar.features import DETECTORS
 
 app = typer.Typer(
@@ -98,6 +98,16 @@ def _load_cameras(camera: Path | None, K: str | None, camera2: Path | None, K2: 
     return cam1, cam2
 
 
+# Option fields whose command-line flag has another name; errors name the flag the user typed.
+_FLAG_OF_OPTION = {"threshold_px": "--threshold"}
+
+
+def _as_cli_option_error(exc: OptionError) -> OptionError:
+    name, _, rest = str(exc).partition(":")
+    flag = _FLAG_OF_OPTION.get(name, "--" + name.replace("_", "-"))
+    return OptionError(f"{flag}:{rest}")
+
+
 def _write_json(payload: dict, destination: str) -> None:
     text = json.dumps(payload, indent=2, allow_nan=False)
     if destination == "-":
@@ -152,14 +162,17 @@ def analyze(
         "backend": None if backend is None else backend.value,
         "seed": seed,
     }
-    result = run(
-        str(image1),
-        str(image2),
-        cam1,
-        cam2,
-        preset=None if preset is None else preset.value,
-        **{k: v for k, v in overrides.items() if v is not None},
-    )
+    try:
+        result = run(
+            str(image1),
+            str(image2),
+            cam1,
+            cam2,
+            preset=None if preset is None else preset.value,
+            **{k: v for k, v in overrides.items() if v is not None},
+        )
+    except OptionError as exc:
+        raise _as_cli_option_error(exc) from None
     if json_out is not None:
         _write_json(result.to_dict(include_matrices=matrices), json_out)
     if not quiet:
