@@ -483,3 +483,14 @@ def test_to_gray_and_image_size():
         image_size(np.zeros(3))
     with pytest.raises(ImageError, match="list"):
         image_size([[1]])
+
+
+def test_read_image_size_reads_the_header_only(tmp_path):
+    from epipolar.io.images import read_image_size
+
+    path = tmp_path / "wide.png"
+    cv2.imwrite(str(path), np.zeros((30, 70, 3), np.uint8))
+    assert read_image_size(path) == (70, 30)
+    (tmp_path / "empty.png").write_bytes(b"")
+    with pytest.raises(ImageError, match="empty"):
+        read_image_size(tmp_path / "empty.png", name="image1")

@@ -39,3 +39,25 @@ def test_phototourism_identical_pair_is_degenerate(shared_data):
     image = folder / "images" / same[0][0]
     result = analyze(image, image)
     assert result.diagnosis.configuration == "degenerate" and result.verdict == "unreliable"
+
+
+def test_kitti_loader_gives_forward_motion_of_about_a_metre_per_frame(shared_data):
+    from epipolar.bench.datasets import kitti_images, kitti_pairs
+
+    root = shared_data / "pose" / "kitti_odometry_seq1"
+    images = kitti_images(root)
+    assert len(images) == 51 and images[0].camera.image_size == (1226, 370)
+    R, t = relative_pose(images[0], images[1])
+    # X_j = T_ij X_i: the camera moves forward, so scene points come closer (t_z < 0).
+    assert 0.5 < np.linalg.norm(t) < 2.5 and t[2] < 0 and abs(t[2]) > 0.9 * np.linalg.norm(t)
+    assert len(kitti_pairs(root)) == 39
+
+
+def test_fountain_and_scannet_pair_lists(shared_data):
+    from epipolar.bench.datasets import scannet_pairs, strecha_pairs
+
+    assert len(strecha_pairs(shared_data / "pose" / "strecha_fountain-P11")) == 34
+    pairs = scannet_pairs(shared_data / "pose" / "superglue_scannet_sample")
+    assert len(pairs) == 15 and pairs[0].camera1.image_size == (1296, 968)
+    for pair in pairs:
+        assert np.allclose(pair.R @ pair.R.T, np.eye(3), atol=1e-4)

@@ -124,6 +124,15 @@ def image_size(image: np.ndarray) -> tuple[int, int]:
 
 
 # ---------------------------------------------------------------------------------------- arrays
+def read_image_size(source: str | Path, name: str = "image") -> tuple[int, int]:
+    """(width, height) of an image file from its header, without decoding the pixels.
+
+    Raises ImageError for the same missing / empty / unknown-format / malformed-header files that
+    ``load_image`` refuses.
+    """
+    return _read_header(Path(source), name)[2]
+
+
 def _from_array(image: np.ndarray, name: str, rgb: bool) -> np.ndarray:
     if image.ndim not in (2, 3) or (image.ndim == 3 and image.shape[2] not in (1, 3, 4)):
         raise ImageError(f"{name}: expected an image array of shape {_SHAPES}, got shape {image.shape}")
@@ -160,7 +169,8 @@ def _from_array(image: np.ndarray, name: str, rgb: bool) -> np.ndarray:
 
 
 # ----------------------------------------------------------------------------------------- files
-def _from_file(p: Path, name: str, max_pixels: int) -> np.ndarray:
+def _read_header(p: Path, name: str) -> tuple[bytes, str, tuple[int, int]]:
+    """The file's bytes, its format and its (width, height) from the header; ImageError otherwise."""
     if not p.exists():
         raise ImageError(f"{name}: file not found: {p}")
     if p.is_dir():
@@ -183,6 +193,11 @@ def _from_file(p: Path, name: str, max_pixels: int) -> np.ndarray:
     if size is None or size[0] <= 0 or size[1] <= 0:
         message = f"{name}: {p}: malformed {fmt} header (no valid image size); corrupt or truncated file?"
         raise ImageError(message)
+    return data, fmt, size
+
+
+def _from_file(p: Path, name: str, max_pixels: int) -> np.ndarray:
+    data, fmt, size = _read_header(p, name)
     width, height = size
     if width * height > max_pixels:
         raise ImageError(
