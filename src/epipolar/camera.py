@@ -189,6 +189,9 @@ class Camera:
         """Parse the CLI's ``--K`` value: ``"fx,fy,cx,cy"`` or ``"f,cx,cy"`` (fx = fy = f), pixels.
 
         Commas and/or spaces separate the numbers: ``"500, 500, 320, 240"`` and ``"500 320 240"`` work.
+
+        >>> Camera.from_shorthand("700,700,320,240").K.tolist()
+        [[700.0, 0.0, 320.0], [0.0, 700.0, 240.0], [0.0, 0.0, 1.0]]
         """
         if not isinstance(text, str):
             kind = type(text).__name__

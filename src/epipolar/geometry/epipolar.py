@@ -133,6 +133,15 @@ def sampson_distance(F: np.ndarray, pts1: np.ndarray, pts2: np.ndarray) -> np.nd
     -------
     numpy.ndarray, shape (N,)
         Distances in px; inf where the denominator is 0 but the residual is not, 0 where both are 0.
+
+    Examples
+    --------
+    A rectified pair (``F = [e]x`` with e = (1, 0, 0)) only constrains rows: a 2 px vertical offset is
+    shared by both images, so the Sampson distance is 2 / sqrt(2) px.
+
+    >>> F = np.array([[0.0, 0, 0], [0, 0, -1], [0, 1, 0]])
+    >>> sampson_distance(F, [[10.0, 5.0]], [[40.0, 7.0]]).round(6).tolist()
+    [1.414214]
     """
     F = check_matrix(F, "F")
     pts1, pts2 = check_point_pair(pts1, pts2)
