@@ -113,3 +113,26 @@ def test_version_and_module_entry_point():
     assert proc.returncode == 0 and proc.stdout.strip() == f"epipolar {epipolar.__version__}"
     module = subprocess.run([sys.executable, "-m", "epipolar", "--help"], capture_output=True, text=True)
     assert module.returncode == 0 and "analyze" in module.stdout
+
+
+def test_matching_flags_reach_the_options(pair_files):
+    folder, K = pair_files
+    proc = run(
+        "analyze",
+        folder / "a.png",
+        folder / "b.png",
+        "--K",
+        K,
+        "--cross-check",
+        "--top-k",
+        "300",
+        "--ratio",
+        "0.7",
+        "--json",
+        "-",
+        "--quiet",
+    )
+    data = json.loads(proc.stdout)
+    options = data["inputs"]["options"]
+    assert (options["cross_check"], options["top_k"], options["ratio"]) == (True, 300, 0.7)
+    assert data["matches"]["num_matches"] == 300 and data["matches"]["matcher"] == "bf+ratio+cross"

@@ -136,6 +136,9 @@ def analyze(
     max_image_side: Annotated[
         int | None, typer.Option(help="Detect on images downscaled to this longer side (px).")
     ] = None,
+    ratio: Annotated[float | None, typer.Option(help="Lowe ratio-test bound (default 0.8).")] = None,
+    cross_check: Annotated[bool, typer.Option(help="Keep only mutual nearest-neighbour matches.")] = False,
+    top_k: Annotated[int | None, typer.Option(help="Keep at most K best matches before RANSAC.")] = None,
     threshold: Annotated[float | None, typer.Option(help="Inlier threshold, px.")] = None,
     backend: Annotated[BackendName | None, typer.Option(help="Robust estimator.")] = None,
     preset: Annotated[PresetName | None, typer.Option(help="Named option preset.")] = None,
@@ -158,6 +161,9 @@ def analyze(
         "features": None if features is None else features.value,
         "max_features": max_features,
         "max_image_side": max_image_side,
+        "ratio": ratio,
+        "cross_check": cross_check or None,
+        "top_k": top_k,
         "threshold_px": threshold,
         "backend": None if backend is None else backend.value,
         "seed": seed,
