@@ -306,7 +306,7 @@ def test_check_image_size_messages():
         cam.check_image_size(320, 240, name="camera1")
     message = str(info.value)
     assert message.startswith("camera1:") and "640x480" in message and "320x240" in message
-    assert "resized by 0.5: use Camera.scaled(0.5)" in message
+    assert "resized by 0.5: scale the camera with Camera.scaled(0.5, 0.5)" in message
     with pytest.raises(CalibrationError, match="resized by 2"):
         cam.check_image_size(1280, 960)
     with pytest.raises(CalibrationError, match="swapped"):
@@ -314,3 +314,13 @@ def test_check_image_size_messages():
     with pytest.raises(CalibrationError) as info:
         cam.check_image_size(800, 480)
     assert "resized" not in str(info.value)
+
+
+def test_suggested_scaling_reproduces_a_rounded_image_size():
+    # 3072x2048 resized to 1024 wide is 1024x683 (not 682.67): the suggestion must fit exactly.
+    cam = Camera.from_intrinsics(2759.0, 2764.0, 1520.0, 1006.0, image_size=(3072, 2048))
+    with pytest.raises(CalibrationError) as info:
+        cam.check_image_size(1024, 683)
+    sx, sy = 1024 / 3072, 683 / 2048
+    assert f"Camera.scaled({sx:.6g}, {sy:.6g})" in str(info.value)
+    cam.scaled(sx, sy).check_image_size(1024, 683)

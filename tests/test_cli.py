@@ -136,3 +136,10 @@ def test_matching_flags_reach_the_options(pair_files):
     options = data["inputs"]["options"]
     assert (options["cross_check"], options["top_k"], options["ratio"]) == (True, 300, 0.7)
     assert data["matches"]["num_matches"] == 300 and data["matches"]["matcher"] == "bf+ratio+cross"
+
+
+def test_unwritable_json_path_is_refused_before_any_work(pair_files, tmp_path):
+    folder, K = pair_files
+    for target, needle in ((tmp_path / "no" / "x.json", "folder does not exist"), (tmp_path, "directory")):
+        proc = run("analyze", folder / "a.png", folder / "b.png", "--K", K, "--json", target)
+        assert proc.returncode == 2 and needle in proc.stderr and "internal" not in proc.stderr

@@ -40,3 +40,24 @@ def test_preset_and_options_together_is_an_error():
         make_options(AnalyzeOptions(), preset="fast")
     with pytest.raises(OptionError, match="preset"):
         make_options(preset="slowest")
+
+
+def test_numpy_numbers_are_accepted_and_stored_as_plain_python():
+    import numpy as np
+
+    opts = make_options(
+        threshold_px=np.int64(2),
+        max_features=np.int64(1000),
+        confidence=np.float32(0.99),
+        min_inliers=np.int32(20),
+    )
+    assert type(opts.threshold_px) is float and type(opts.max_features) is int
+    assert type(opts.diagnosis.min_inliers) is int
+
+
+@pytest.mark.parametrize(
+    "kwargs", [{"threshold_px": True}, {"max_features": 1000.0}, {"cross_check": 1}, {"min_matches": 8.5}]
+)
+def test_bools_and_wrong_kinds_of_numbers_are_refused(kwargs):
+    with pytest.raises(OptionError, match=next(iter(kwargs))):
+        make_options(**kwargs)

@@ -27,7 +27,9 @@ def test_orb_matches_agree_with_opencv_bf_ratio(motorcycle):
     m = match(f1, f2, ratio=0.75)
     knn = cv2.BFMatcher(cv2.NORM_HAMMING).knnMatch(f1.descriptors, f2.descriptors, k=2)
     expected = {(a.queryIdx, a.trainIdx) for a, b in knn if a.distance < 0.75 * b.distance}
-    assert {tuple(p) for p in m.indices} == expected
+    ours = {tuple(int(i) for i in p) for p in m.indices}
+    # Ours drops repeated correspondences (two keypoints at one spot), nothing else.
+    assert ours <= expected and len(expected) - len(ours) == m.counts["duplicates_removed"]
 
 
 def test_cross_check_and_top_k_only_remove_matches(motorcycle):
@@ -67,3 +69,16 @@ def test_bad_detector_and_images_raise():
     b = detect(np.zeros((50, 50), np.uint8), "sift")
     with pytest.raises(InputError, match="same detector"):
         match(a, b)
+
+
+def test_sift_duplicate_keypoints_do_not_repeat_a_correspondence(motorcycle):
+    g1, g2 = to_gray(motorcycle.left), to_gray(motorcycle.right)
+    m = match(detect(g1, "sift", 2000), detect(g2, "sift", 2000))
+    rows = np.hstack([m.pts1, m.pts2])
+    assert len(np.unique(rows, axis=0)) == len(m)
+    assert m.counts["duplicates_removed"] >= 0
+    assert m.counts["matches"] == m.counts["after_cross_check"] - m.counts["duplicates_removed"]
+
+
+def test_thin_images_give_no_features():
+    assert len(detect(np.zeros((1, 500), np.uint8), "orb")) == 0

@@ -149,3 +149,34 @@ def test_bad_input_raises_one_line_errors(tmp_path, rendered_pair):
         analyze(rendered_pair.image1, rendered_pair.image2, None, K)
     for error in (ImageError, CalibrationError, OptionError):
         assert issubclass(error, epipolar.EpipolarError) and issubclass(error, ValueError)
+
+
+def test_one_pixel_thin_images_are_insufficient_not_a_crash():
+    thin = np.random.default_rng(0).integers(0, 255, (1, 3000), dtype=np.uint8)
+    result = analyze(thin, thin, max_image_side=1000)
+    assert result.verdict == "unreliable" and result.diagnosis.configuration == "insufficient"
+
+
+def test_downscaling_maps_each_axis_with_its_own_factor():
+    # 3072x2048 at 1024 px is 1024x683: sy = 683/2048, not 1/3. A blob at a known spot must come back
+    # at that spot in input pixels (within the blob detector's own precision).
+    from epipolar.twoview import _working_gray
+
+    image = np.zeros((2048, 3072), np.uint8)
+    cv2.circle(image, (1536, 2000), 12, 255, -1)
+    gray, (sx, sy) = _working_gray(image, 1024)
+    assert gray.shape == (683, 1024) and sy == 683 / 2048 and sx == 1024 / 3072
+    moments = cv2.moments(gray)
+    y_back = (moments["m01"] / moments["m00"] + 0.5) / sy - 0.5
+    assert abs(y_back - 2000) < 0.3
+
+
+def test_repeated_matches_are_evidence_once(rendered_pair):
+    rng = np.random.default_rng(0)
+    p1 = np.repeat(rng.uniform(0, 640, (12, 2)), 5, axis=0)
+    p2 = np.repeat(rng.uniform(0, 480, (12, 2)), 5, axis=0)
+    blank = np.zeros((480, 640), np.uint8)
+    result = analyze(blank, blank, rendered_pair.K, matches=(p1, p2))
+    m = result.diagnosis.metrics
+    assert m["num_matches"] == 12 and m["num_duplicate_matches"] == 48
+    assert result.verdict == "unreliable"

@@ -413,9 +413,14 @@ class Camera:
         W, H = self.image_size
         message = f"{name}: calibrated for {W}x{H} images, got a {width}x{height} image"
         ratio = width / W
-        # A uniform resize rounds each side on its own, so allow one pixel of slack per side.
+        # A uniform resize rounds each side on its own, so allow one pixel of slack per side, and
+        # suggest per-axis factors: those reproduce the image size exactly.
         if abs(H * ratio - height) <= 1.0 and abs(W * (height / H) - width) <= 1.0:
-            message += f"; looks like the image was resized by {ratio:.6g}: use Camera.scaled({ratio:.6g})"
+            sx, sy = width / W, height / H
+            message += (
+                f"; looks like the image was resized by {ratio:.4g}: scale the camera with "
+                f"Camera.scaled({sx:.6g}, {sy:.6g})"
+            )
         elif (width, height) == (H, W):
             message += "; width and height are swapped (rotated image?)"
         raise CalibrationError(message)

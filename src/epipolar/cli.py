@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import functools
 import json
+import os
 import sys
 from enum import Enum
 from pathlib import Path
@@ -18,7 +19,7 @@ from rich.console import Console
 
 from epipolar.backends import BACKENDS
 from epipolar.config import PRESETS
-from epipolar.errors import EpipolarError, OptionError
+from epipolar.errors import EpipolarError, InputError, OptionError
 from epipolar.features import DETECTORS
 
 app = typer.Typer(
@@ -108,13 +109,30 @@ def _as_cli_option_error(exc: OptionError) -> OptionError:
     return OptionError(f"{flag}:{rest}")
 
 
+def _check_writable(destination: str | None, flag: str) -> None:
+    """Refuse an output path that cannot be written before doing any work."""
+    if destination is None or destination == "-":
+        return
+    path = Path(destination)
+    if path.is_dir():
+        raise InputError(f"{flag}: expected a file path, got a directory: {path}")
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise InputError(f"{flag}: folder does not exist: {parent}")
+    if not os.access(parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
+        raise InputError(f"{flag}: cannot write {path}: permission denied")
+
+
 def _write_json(payload: dict, destination: str) -> None:
     text = json.dumps(payload, indent=2, allow_nan=False)
     if destination == "-":
         sys.stdout.write(text + "\n")
         sys.stdout.flush()
-    else:
+        return
+    try:
         Path(destination).write_text(text + "\n", encoding="utf-8")
+    except OSError as exc:
+        raise InputError(f"--json: cannot write {destination}: {exc.strerror or exc}") from None
 
 
 @app.command()
@@ -156,6 +174,7 @@ def analyze(
     from epipolar.summary import print_summary
     from epipolar.twoview import analyze as run
 
+    _check_writable(json_out, "--json")
     cam1, cam2 = _load_cameras(camera, K, camera2, K2)
     overrides = {
         "features": None if features is None else features.value,

@@ -7,8 +7,12 @@ is close to a real one. Every default is documented where it is declared.
 from __future__ import annotations
 
 import difflib
+import math
+import numbers
 from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any
+
+import numpy as np
 
 from epipolar.backends import BACKENDS, DEFAULT_BACKEND
 from epipolar.errors import OptionError
@@ -20,9 +24,27 @@ def _choice(name: str, value: Any, registry: dict) -> None:
         raise OptionError(f"{name}: expected one of {', '.join(sorted(registry))}, got {value!r}")
 
 
-def _integer(name: str, value: Any, minimum: int) -> None:
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+def _integer(record: Any, name: str, minimum: int) -> None:
+    """Check an integer field (numpy integers welcome, bool not) and store it as a plain int."""
+    value = getattr(record, name)
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral) or value < minimum:
         raise OptionError(f"{name}: expected an integer >= {minimum}, got {value!r}")
+    object.__setattr__(record, name, int(value))
+
+
+def _real(
+    record: Any, name: str, low: float, high: float, closed_low: bool, closed_high: bool, what: str
+) -> None:
+    """Check a finite number in a range (numpy floats welcome, bool not) and store it as a float."""
+    value = getattr(record, name)
+    ok = not isinstance(value, (bool, np.bool_)) and isinstance(value, numbers.Real) and math.isfinite(value)
+    if ok:
+        ok = (value >= low if closed_low else value > low) and (
+            value <= high if closed_high else value < high
+        )
+    if not ok:
+        raise OptionError(f"{name}: expected {what}, got {value!r}")
+    object.__setattr__(record, name, float(value))
 
 
 @dataclass(frozen=True)
@@ -53,13 +75,14 @@ class DiagnosisOptions:
     min_median_flow_px: float = 0.5
 
     def __post_init__(self) -> None:
+        shares = ("min_inlier_ratio", "weak_inlier_ratio", "max_h_inlier_ratio", "min_in_front_share")
         for f in fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not value >= 0:
-                raise OptionError(f"{f.name}: expected a number >= 0, got {value!r}")
-        for name in ("min_inlier_ratio", "weak_inlier_ratio", "max_h_inlier_ratio", "min_in_front_share"):
-            if getattr(self, name) > 1:
-                raise OptionError(f"{name}: expected a share in [0, 1], got {getattr(self, name)!r}")
+            if f.type in ("int", int):
+                _integer(self, f.name, minimum=0)
+            elif f.name in shares:
+                _real(self, f.name, 0.0, 1.0, True, True, "a share in [0, 1]")
+            else:
+                _real(self, f.name, 0.0, math.inf, True, False, "a number >= 0")
 
 
 @dataclass(frozen=True)
@@ -100,27 +123,22 @@ class AnalyzeOptions:
     def __post_init__(self) -> None:
         _choice("features", self.features, DETECTORS)
         _choice("backend", self.backend, BACKENDS)
-        _integer("max_features", self.max_features, minimum=8)
-        _integer("max_iterations", self.max_iterations, minimum=1)
-        _integer("seed", self.seed, minimum=0)
+        _integer(self, "max_features", minimum=8)
+        _integer(self, "max_iterations", minimum=1)
+        _integer(self, "seed", minimum=0)
         if self.max_image_side is not None:
-            _integer("max_image_side", self.max_image_side, minimum=64)
+            _integer(self, "max_image_side", minimum=64)
         if self.top_k is not None:
-            _integer("top_k", self.top_k, minimum=8)
-        if self.ratio is not None and not (isinstance(self.ratio, (int, float)) and 0 < self.ratio <= 1):
-            raise OptionError(f"ratio: expected a number in (0, 1] or None, got {self.ratio!r}")
-        if not (isinstance(self.threshold_px, (int, float)) and 0 < self.threshold_px < 1e4):
-            raise OptionError(f"threshold_px: expected a pixel threshold > 0, got {self.threshold_px!r}")
-        if not (isinstance(self.confidence, float) and 0 < self.confidence < 1):
-            raise OptionError(f"confidence: expected a probability in (0, 1), got {self.confidence!r}")
-        if not (
-            isinstance(self.min_triangulation_angle_deg, (int, float))
-            and 0 <= self.min_triangulation_angle_deg < 90
-        ):
-            raise OptionError(
-                "min_triangulation_angle_deg: expected degrees in [0, 90), "
-                f"got {self.min_triangulation_angle_deg!r}"
-            )
+            _integer(self, "top_k", minimum=8)
+        if self.ratio is not None:
+            _real(self, "ratio", 0.0, 1.0, False, True, "a number in (0, 1] (or None for no ratio test)")
+        _real(self, "threshold_px", 0.0, 1e4, False, False, "a pixel threshold > 0")
+        _real(self, "confidence", 0.0, 1.0, False, False, "a probability in (0, 1)")
+        _real(self, "min_triangulation_angle_deg", 0.0, 90.0, True, False, "degrees in [0, 90)")
+        for name in ("cross_check", "fit_homography"):
+            if not isinstance(getattr(self, name), (bool, np.bool_)):
+                raise OptionError(f"{name}: expected True or False, got {getattr(self, name)!r}")
+            object.__setattr__(self, name, bool(getattr(self, name)))
         if not isinstance(self.diagnosis, DiagnosisOptions):
             raise OptionError(f"diagnosis: expected DiagnosisOptions, got {type(self.diagnosis).__name__}")
 

@@ -12,6 +12,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from epipolar.config import DiagnosisOptions
+from epipolar.features import first_occurrences
 from epipolar.results import Diagnosis, Matches, ModelFit, Pose, Reason
 
 ACTIONS: dict[str, str] = {
@@ -36,23 +37,32 @@ ACTIONS: dict[str, str] = {
 def compute_metrics(matches: Matches, models: Mapping[str, ModelFit], pose: Pose | None) -> dict:
     """Named numbers the checks use; all JSON-ready (None where not computable).
 
-    Keys: num_keypoints1/2, num_matches, model (the primary model, "E" when calibrated else "F"),
-    num_inliers, inlier_ratio, median_sampson_px, p90_sampson_px (of the primary model's inliers),
+    Counts are over distinct correspondences (``num_duplicate_matches`` repeated rows are left out).
+    Keys: num_keypoints1/2, num_matches, num_duplicate_matches, model (the primary model, "E" when
+    calibrated else "F"), num_inliers, inlier_ratio, median_sampson_px, p90_sampson_px (of the primary
+    model's inliers),
     num_inliers_F, num_inliers_H, h_inlier_ratio (H inliers / primary inliers), in_front_share,
     median_triangulation_angle_deg, median_flow_px (median |pts2 - pts1| over all matches).
     """
     primary = models.get("E") or models.get("F")
+    # Evidence is counted over distinct correspondences: a repeated match (user input, or two keypoints
+    # at one spot) would otherwise let a handful of random pairs pass the inlier gates.
+    distinct = np.zeros(len(matches), dtype=bool)
+    distinct[first_occurrences(matches.pts1, matches.pts2)] = True
+    num_distinct = int(np.count_nonzero(distinct))
+    num_inliers = 0 if primary is None else int(np.count_nonzero(primary.inliers & distinct))
     metrics: dict = {
         "num_keypoints1": matches.counts.get("keypoints1"),
         "num_keypoints2": matches.counts.get("keypoints2"),
-        "num_matches": len(matches),
+        "num_matches": num_distinct,
+        "num_duplicate_matches": len(matches) - num_distinct,
         "model": None if primary is None else primary.kind,
-        "num_inliers": 0 if primary is None else primary.num_inliers,
-        "inlier_ratio": 0.0 if primary is None else primary.inlier_ratio,
+        "num_inliers": num_inliers,
+        "inlier_ratio": num_inliers / num_distinct if num_distinct else 0.0,
         "median_sampson_px": None,
         "p90_sampson_px": None,
-        "num_inliers_F": models["F"].num_inliers if "F" in models else None,
-        "num_inliers_H": models["H"].num_inliers if "H" in models else None,
+        "num_inliers_F": int(np.count_nonzero(models["F"].inliers & distinct)) if "F" in models else None,
+        "num_inliers_H": int(np.count_nonzero(models["H"].inliers & distinct)) if "H" in models else None,
         "h_inlier_ratio": None,
         "in_front_share": None,
         "median_triangulation_angle_deg": None,
@@ -64,8 +74,8 @@ def compute_metrics(matches: Matches, models: Mapping[str, ModelFit], pose: Pose
         residuals = primary.residuals[primary.inliers]
         metrics["median_sampson_px"] = float(np.median(residuals))
         metrics["p90_sampson_px"] = float(np.percentile(residuals, 90))
-        if "H" in models:
-            metrics["h_inlier_ratio"] = models["H"].num_inliers / primary.num_inliers
+        if "H" in models and num_inliers:
+            metrics["h_inlier_ratio"] = metrics["num_inliers_H"] / num_inliers
     if pose is not None and len(pose.in_front):
         metrics["in_front_share"] = pose.num_in_front / len(pose.in_front)
         if pose.num_in_front:

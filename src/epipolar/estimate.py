@@ -2,7 +2,7 @@
 
 Thresholds are always pixels of the input images. Whatever backend produced a matrix, we score it
 ourselves: residuals are Sampson distances in px for F and E (E through ``F = K2^-T E K1^-1`` on
-undistorted pixels) and symmetric transfer distances in px for H, and ``inliers`` is exactly
+undistorted pixels) and homography Sampson distances in px for H, and ``inliers`` is exactly
 ``residuals <= threshold_px``. When a backend returns several candidates (OpenCV's stacked
 solutions) the one with the most inliers wins.
 """

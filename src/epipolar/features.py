@@ -69,15 +69,21 @@ class Features:
         return int(self.pts.shape[0])
 
 
-def detect(gray: np.ndarray, detector: str = "orb", max_features: int = 4000, scale: float = 1.0) -> Features:
+def detect(
+    gray: np.ndarray,
+    detector: str = "orb",
+    max_features: int = 4000,
+    scale: float | tuple[float, float] = 1.0,
+) -> Features:
     """Detect keypoints and compute descriptors on a grayscale image.
 
     Args:
         gray: (H, W) uint8 image.
         detector: a key of ``DETECTORS``.
         max_features: feature budget (the strongest are kept).
-        scale: the factor ``gray`` was resized by from the input image; keypoints are mapped back to
-            input pixels with the pixel-centre convention ``x = (x' + 0.5) / scale - 0.5``.
+        scale: the factor ``gray`` was resized by from the input image, one number or ``(sx, sy)``;
+            keypoints are mapped back to input pixels with the pixel-centre convention
+            ``x = (x' + 0.5) / sx - 0.5`` (and likewise y).
 
     Returns:
         Features with coordinates in input-image pixels.
@@ -87,24 +93,31 @@ def detect(gray: np.ndarray, detector: str = "orb", max_features: int = 4000, sc
     if gray.ndim != 2 or gray.dtype != np.uint8:
         raise InputError(f"gray: expected a (H, W) uint8 image, got {gray.shape} {gray.dtype}")
     spec = DETECTORS[detector]
+    if min(gray.shape) < 2:  # OpenCV's pyramids assert on 1-pixel-thin images; nothing to detect there
+        return _no_features(detector)
     try:
         keypoints, descriptors = spec.create(max_features).detectAndCompute(gray, None)
     except cv2.error as exc:
         raise BackendError(f"{detector} detection failed in OpenCV: {exc.err}") from None
     if descriptors is None or len(keypoints) == 0:
-        width = 32 if spec.norm == cv2.NORM_HAMMING else 128
-        dtype = np.uint8 if spec.norm == cv2.NORM_HAMMING else np.float32
-        return Features(np.zeros((0, 2)), np.zeros((0, width), dtype), np.zeros(0), np.zeros(0), detector)
+        return _no_features(detector)
     pts = np.array([kp.pt for kp in keypoints], dtype=np.float64)
     responses = np.array([kp.response for kp in keypoints], dtype=np.float64)
     sizes = np.array([kp.size for kp in keypoints], dtype=np.float64)
     if len(keypoints) > max_features:  # AKAZE ignores the budget
         keep = np.argsort(-responses, kind="stable")[:max_features]
         pts, descriptors, responses, sizes = pts[keep], descriptors[keep], responses[keep], sizes[keep]
-    if scale != 1.0:
-        pts = (pts + 0.5) / scale - 0.5
-        sizes = sizes / scale
+    sx, sy = (scale, scale) if np.isscalar(scale) else scale
+    if (sx, sy) != (1.0, 1.0):
+        pts = (pts + 0.5) / np.array([sx, sy]) - 0.5
+        sizes = sizes / np.sqrt(sx * sy)
     return Features(pts, descriptors, responses, sizes, detector)
+
+
+def _no_features(detector: str) -> Features:
+    binary = DETECTORS[detector].norm == cv2.NORM_HAMMING
+    descriptors = np.zeros((0, 32), np.uint8) if binary else np.zeros((0, 128), np.float32)
+    return Features(np.zeros((0, 2)), descriptors, np.zeros(0), np.zeros(0), detector)
 
 
 def match(
@@ -135,7 +148,7 @@ def match(
     counts = {"keypoints1": len(features1), "keypoints2": len(features2)}
     matcher_name = "bf" + ("+ratio" if ratio else "") + ("+cross" if cross_check else "")
     if len(features1) < 2 or len(features2) < 2:
-        counts.update(candidates=0, after_ratio=0, after_cross_check=0, matches=0)
+        counts.update(candidates=0, after_ratio=0, after_cross_check=0, duplicates_removed=0, matches=0)
         return _matches(
             features1, features2, np.zeros((0, 2), np.int64), np.zeros(0), np.zeros(0), matcher_name, counts
         )
@@ -163,11 +176,23 @@ def match(
     counts["after_cross_check"] = int(np.count_nonzero(keep))
     order = np.flatnonzero(keep)
     order = order[np.argsort(best[order], kind="stable")]
+    # SIFT (and AKAZE) put several keypoints at one spot with different orientations; their matches
+    # repeat one correspondence and would count as independent evidence. Keep the best of each.
+    order = order[first_occurrences(features1.pts[query[order]], features2.pts[train[order]])]
+    counts["duplicates_removed"] = counts["after_cross_check"] - int(order.size)
     if top_k is not None:
         order = order[:top_k]
     counts["matches"] = int(order.size)
     indices = np.stack([query[order], train[order]], axis=1) if order.size else np.zeros((0, 2), np.int64)
     return _matches(features1, features2, indices, best[order], ratios[order], matcher_name, counts)
+
+
+def first_occurrences(pts1: np.ndarray, pts2: np.ndarray) -> np.ndarray:
+    """Sorted indices of the first row of each distinct correspondence ``(pts1[i], pts2[i])``, shape (M,)."""
+    if len(pts1) == 0:
+        return np.zeros(0, dtype=np.int64)
+    _, first = np.unique(np.hstack([pts1, pts2]), axis=0, return_index=True)
+    return np.sort(first)
 
 
 def _matches(features1, features2, indices, distances, ratios, matcher_name, counts) -> Matches:

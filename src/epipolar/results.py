@@ -116,7 +116,7 @@ class ModelFit:
             normalized coordinates (``x2n^T E x1n = 0``).
         inliers: (N,) bool, ``residuals <= threshold_px``.
         residuals: (N,) px. F and E: Sampson distance (E through ``F = K2^-T E K1^-1`` on undistorted
-            pixels); H: symmetric transfer distance. Inf where the model failed.
+            pixels); H: homography Sampson distance (the 4D distance to H). Inf where the model failed.
         threshold_px: inlier threshold in pixels of the input images.
         backend: estimator that produced it (e.g. "poselib", "opencv-usac-accurate").
         iterations: RANSAC iterations reported by the backend (None when not reported).

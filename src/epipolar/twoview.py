@@ -136,17 +136,21 @@ def _detect_and_match(img1, img2, opts: AnalyzeOptions, timings: dict[str, float
     return found
 
 
-def _working_gray(image: np.ndarray, max_side: int | None) -> tuple[np.ndarray, float]:
-    """Grayscale once, downscaled (INTER_AREA) so the longer side is at most ``max_side``."""
+def _working_gray(image: np.ndarray, max_side: int | None) -> tuple[np.ndarray, tuple[float, float]]:
+    """Grayscale once, downscaled (INTER_AREA) so the longer side is at most ``max_side``.
+
+    Returns the image and its per-axis scale ``(sx, sy)``: rounding each side on its own makes them
+    differ (3072x2048 at 1024 px is 1024x683, sy = 683/2048, not 1/3), and one shared factor would
+    stretch the points by up to a pixel.
+    """
     gray = to_gray(image)
     longer = max(gray.shape)
     if max_side is None or longer <= max_side:
-        return gray, 1.0
+        return gray, (1.0, 1.0)
     scale = max_side / longer
-    size = (round(gray.shape[1] * scale), round(gray.shape[0] * scale))
+    size = (max(1, round(gray.shape[1] * scale)), max(1, round(gray.shape[0] * scale)))
     resized = cv2.resize(gray, size, interpolation=cv2.INTER_AREA)
-    # The effective scale per axis after rounding; use x's (they differ by < 1 px over the image).
-    return resized, size[0] / gray.shape[1]
+    return resized, (size[0] / gray.shape[1], size[1] / gray.shape[0])
 
 
 def _fit_models(
@@ -157,8 +161,8 @@ def _fit_models(
     kinds = ["F"] + (["E"] if cam1 is not None else []) + (["H"] if opts.fit_homography else [])
     models: dict[str, ModelFit] = {}
     for kind in kinds:
-        # F needs 8 points for RANSAC-type estimation in OpenCV; fewer is "insufficient", not an error.
-        needed = max(MIN_POINTS[kind], opts.diagnosis.min_matches if kind == "F" else MIN_POINTS[kind])
+        # Below the diagnosis' minimum (8) F is not even attempted: too few matches is "insufficient".
+        needed = max(MIN_POINTS[kind], opts.diagnosis.min_matches) if kind == "F" else MIN_POINTS[kind]
         if n < needed:
             models[kind] = failed_fit(
                 kind, n, opts.threshold_px, opts.backend, f"{n} matches, at least {needed} needed"

@@ -32,7 +32,10 @@ def _pinhole(K: np.ndarray) -> dict:
 
 
 def _failed(info: dict, what: str) -> str:
-    return f"PoseLib {what} found no model with at least the minimal number of inliers"
+    return (
+        f"PoseLib {what} found no model with at least the minimal number of inliers "
+        f"({info.get('iterations', '?')} iterations, {info.get('num_inliers', 0)} inliers)"
+    )
 
 
 class PoseLibBackend:
