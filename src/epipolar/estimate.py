@@ -34,8 +34,8 @@ MIN_POINTS = {"E": 5, "F": 7, "H": 4}
 #: sqrt(5.991 / 3.841) = 1.25 (equal 95 % chi-square quantiles, as in ORB-SLAM's model selection).
 #: Detector noise is heavier-tailed and anisotropic, and F absorbs the part along the epipolar line:
 #: on the shared real pairs, at 1.25 the planar graf1/graf3 and the pure-rotation Suzanne pair read
-#: 0.73-0.76; at 2.0 planar / rotation-only pairs read 0.89-1.04 and 3D scenes (Motorcycle,
-#: fountain) 0.49-0.76, with ORB and SIFT. The diagnosis benchmark is where this is to be tuned.
+#: 0.73-0.76; at 2.0 planar / rotation-only pairs (graf, box, Suzanne) read 0.85-1.02 and 3D scenes
+#: (Motorcycle, fountain) 0.49-0.76, with ORB and SIFT. The diagnosis benchmark is where this is to be tuned.
 H_THRESHOLD_FACTOR = 2.0
 
 
