@@ -11,6 +11,7 @@ import cv2
 import numpy as np
 
 from epipolar.backends.base import RansacSettings, RawFit
+from epipolar.geometry.homogeneous import from_homogeneous, to_homogeneous
 
 _METHODS = {
     "opencv-usac-accurate": cv2.USAC_ACCURATE,
@@ -99,6 +100,4 @@ class OpenCVBackend:
 
 def _normalize(pts: np.ndarray, K: np.ndarray) -> np.ndarray:
     """Pixel -> normalized coordinates with a pinhole K (points are already undistorted)."""
-    homogeneous = np.column_stack([pts, np.ones(len(pts))])
-    normalized = homogeneous @ np.linalg.inv(K).T
-    return np.ascontiguousarray(normalized[:, :2] / normalized[:, 2:])
+    return np.ascontiguousarray(from_homogeneous(to_homogeneous(pts) @ np.linalg.inv(K).T))
