@@ -42,7 +42,7 @@ def compute_metrics(matches: Matches, models: Mapping[str, ModelFit], pose: Pose
     calibrated else "F"), num_inliers, inlier_ratio, median_sampson_px, p90_sampson_px (of the primary
     model's inliers),
     num_inliers_F, num_inliers_H, h_inlier_ratio (H inliers / primary inliers), in_front_share,
-    median_triangulation_angle_deg, median_flow_px (median |pts2 - pts1| over all matches).
+    median_triangulation_angle_deg, median_flow_px (median |pts2 - pts1| over the matches).
     """
     primary = models.get("E") or models.get("F")
     # Evidence is counted over distinct correspondences: a repeated match (user input, or two keypoints
@@ -66,15 +66,15 @@ def compute_metrics(matches: Matches, models: Mapping[str, ModelFit], pose: Pose
         "h_inlier_ratio": None,
         "in_front_share": None,
         "median_triangulation_angle_deg": None,
-        "median_flow_px": float(np.median(np.linalg.norm(matches.pts2 - matches.pts1, axis=1)))
-        if len(matches)
+        "median_flow_px": float(np.median(np.linalg.norm((matches.pts2 - matches.pts1)[distinct], axis=1)))
+        if num_distinct
         else None,
     }
-    if primary is not None and primary.num_inliers:
-        residuals = primary.residuals[primary.inliers]
+    if num_inliers:
+        residuals = primary.residuals[primary.inliers & distinct]
         metrics["median_sampson_px"] = float(np.median(residuals))
         metrics["p90_sampson_px"] = float(np.percentile(residuals, 90))
-        if "H" in models and num_inliers:
+        if "H" in models:
             metrics["h_inlier_ratio"] = metrics["num_inliers_H"] / num_inliers
     if pose is not None and len(pose.in_front):
         metrics["in_front_share"] = pose.num_in_front / len(pose.in_front)
