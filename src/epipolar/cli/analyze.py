@@ -1,0 +1,109 @@
+"""``epipolar analyze`` and ``epipolar demo``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+
+from epipolar.cli.common import (
+    EXIT_GATE,
+    EXIT_RELIABLE,
+    BackendName,
+    Camera2Option,
+    CameraOption,
+    FeatureName,
+    K2Option,
+    KOption,
+    PresetName,
+    app,
+    as_cli_option_error,
+    check_writable,
+    guarded,
+    load_cameras,
+    stderr,
+    write_json,
+)
+from epipolar.errors import OptionError
+
+
+@app.command()
+@guarded
+def analyze(
+    image1: Annotated[Path, typer.Argument(help="First image.", show_default=False)],
+    image2: Annotated[Path, typer.Argument(help="Second image.", show_default=False)],
+    camera: CameraOption = None,
+    K: KOption = None,
+    camera2: Camera2Option = None,
+    K2: K2Option = None,
+    features: Annotated[FeatureName | None, typer.Option(help="Detector.")] = None,
+    max_features: Annotated[int | None, typer.Option(help="Feature budget per image.")] = None,
+    max_image_side: Annotated[
+        int | None, typer.Option(help="Detect on images downscaled to this longer side (px).")
+    ] = None,
+    ratio: Annotated[float | None, typer.Option(help="Lowe ratio-test bound (default 0.8).")] = None,
+    cross_check: Annotated[bool, typer.Option(help="Keep only mutual nearest-neighbour matches.")] = False,
+    top_k: Annotated[int | None, typer.Option(help="Keep at most K best matches before RANSAC.")] = None,
+    threshold: Annotated[float | None, typer.Option(help="Inlier threshold, px.")] = None,
+    backend: Annotated[BackendName | None, typer.Option(help="Robust estimator.")] = None,
+    preset: Annotated[PresetName | None, typer.Option(help="Named option preset.")] = None,
+    seed: Annotated[int | None, typer.Option(help="RANSAC seed.")] = None,
+    json_out: Annotated[
+        str | None, typer.Option("--json", help="Write JSON to this file ('-' = stdout).")
+    ] = None,
+    matrices: Annotated[bool, typer.Option(help="Include F, E, H, R, t in the JSON.")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No summary.")] = False,
+) -> None:
+    """Match two images, estimate F / E / H and the pose, and judge whether to trust them.
+
+    Exit code 0: reliable; 1: weak or unreliable geometry; 2: bad input.
+    """
+    from epipolar.summary import print_summary
+    from epipolar.twoview import analyze as run
+
+    check_writable(json_out, "--json")
+    cam1, cam2 = load_cameras(camera, K, camera2, K2)
+    overrides = {
+        "features": None if features is None else features.value,
+        "max_features": max_features,
+        "max_image_side": max_image_side,
+        "ratio": ratio,
+        "cross_check": cross_check or None,
+        "top_k": top_k,
+        "threshold_px": threshold,
+        "backend": None if backend is None else backend.value,
+        "seed": seed,
+    }
+    try:
+        result = run(
+            str(image1),
+            str(image2),
+            cam1,
+            cam2,
+            preset=None if preset is None else preset.value,
+            **{k: v for k, v in overrides.items() if v is not None},
+        )
+    except OptionError as exc:
+        raise as_cli_option_error(exc) from None
+    if json_out is not None:
+        write_json(result.to_dict(include_matrices=matrices), json_out)
+    if not quiet:
+        # Keep stdout clean for JSON when it goes there.
+        print_summary(result, stderr if json_out == "-" else Console())
+    raise typer.Exit(EXIT_RELIABLE if result.verdict == "reliable" else EXIT_GATE)
+
+
+@app.command()
+@guarded
+def demo(
+    output: Annotated[Path, typer.Option("--output", "-o", help="Folder for the demo's outputs.")] = Path(
+        "demo-output"
+    ),
+) -> None:
+    """Analyze scikit-image's Motorcycle stereo pair and check the result against its known answer."""
+    from epipolar.demo import run_demo
+
+    ok = run_demo(output, Console())
+    raise typer.Exit(EXIT_RELIABLE if ok else EXIT_GATE)

@@ -1,0 +1,149 @@
+"""What every ``epipolar`` sub-command shares: the Typer app, error handling, exit codes, camera options.
+
+Exit codes (docs/cli.md): 0 reliable geometry, 1 weak or unreliable geometry (the gate),
+2 bad input or usage. Errors are one line on stderr; ``--debug`` shows the traceback.
+A command lives in its own module of this package, decorated with ``@app.command()`` and ``@guarded``,
+and is registered by importing that module in ``epipolar/cli/__init__.py``.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import os
+import sys
+from enum import Enum
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+
+from epipolar.backends import BACKENDS
+from epipolar.config import PRESETS
+from epipolar.errors import EpipolarError, InputError, OptionError
+from epipolar.features import DETECTORS
+
+app = typer.Typer(
+    add_completion=False,
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    help="Two-view geometry you can trust: F / E / H, pose, points and a verdict.",
+)
+
+# Choices come from the registries, never from a second list.
+FeatureName = Enum("FeatureName", {name: name for name in DETECTORS}, type=str)
+BackendName = Enum("BackendName", {name: name for name in BACKENDS}, type=str)
+PresetName = Enum("PresetName", {name: name for name in PRESETS}, type=str)
+
+state = {"debug": False}
+stderr = Console(stderr=True)
+
+EXIT_RELIABLE, EXIT_GATE, EXIT_INPUT = 0, 1, 2
+
+
+def guarded(command):
+    """Turn every error into one line on stderr and exit code 2 (traceback only with --debug)."""
+
+    @functools.wraps(command)
+    def wrapper(*args, **kwargs):
+        try:
+            return command(*args, **kwargs)
+        except (typer.Exit, typer.Abort, SystemExit):
+            raise
+        except EpipolarError as exc:
+            if state["debug"]:
+                raise
+            stderr.print(f"[red]error:[/red] {exc}", highlight=False, soft_wrap=True)
+            raise typer.Exit(EXIT_INPUT) from None
+        except Exception as exc:  # a bug of ours: still one line, and a way to see more
+            if state["debug"]:
+                raise
+            stderr.print(
+                f"[red]internal error:[/red] {type(exc).__name__}: {exc} (rerun with --debug)",
+                highlight=False,
+                soft_wrap=True,
+            )
+            raise typer.Exit(EXIT_INPUT) from None
+
+    return wrapper
+
+
+def _print_version(value: bool) -> None:
+    if value:
+        from epipolar import __version__
+
+        typer.echo(f"epipolar {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _main(
+    debug: Annotated[bool, typer.Option("--debug", help="Show tracebacks.")] = False,
+    version: Annotated[
+        bool, typer.Option("--version", callback=_print_version, is_eager=True, help="Print the version.")
+    ] = False,
+) -> None:
+    state["debug"] = debug
+
+
+def load_cameras(camera: Path | None, K: str | None, camera2: Path | None, K2: str | None):
+    from epipolar.camera import Camera
+    from epipolar.errors import InputError
+    from epipolar.io.calibration import load_camera
+
+    if camera is not None and K is not None:
+        raise InputError("--camera, --K: give one or the other, not both")
+    if camera2 is not None and K2 is not None:
+        raise InputError("--camera2, --K2: give one or the other, not both")
+    cam1 = load_camera(camera) if camera is not None else Camera.from_shorthand(K) if K else None
+    cam2 = load_camera(camera2) if camera2 is not None else Camera.from_shorthand(K2) if K2 else None
+    return cam1, cam2
+
+
+# Option fields whose command-line flag has another name; errors name the flag the user typed.
+_FLAG_OF_OPTION = {"threshold_px": "--threshold"}
+
+
+def as_cli_option_error(exc: OptionError) -> OptionError:
+    name, _, rest = str(exc).partition(":")
+    flag = _FLAG_OF_OPTION.get(name, "--" + name.replace("_", "-"))
+    return OptionError(f"{flag}:{rest}")
+
+
+def check_writable(destination: str | None, flag: str) -> None:
+    """Refuse an output path that cannot be written before doing any work."""
+    if destination is None or destination == "-":
+        return
+    path = Path(destination)
+    if path.is_dir():
+        raise InputError(f"{flag}: expected a file path, got a directory: {path}")
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise InputError(f"{flag}: folder does not exist: {parent}")
+    if not os.access(parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
+        raise InputError(f"{flag}: cannot write {path}: permission denied")
+
+
+def write_json(payload: dict, destination: str) -> None:
+    text = json.dumps(payload, indent=2, allow_nan=False)
+    if destination == "-":
+        sys.stdout.write(text + "\n")
+        sys.stdout.flush()
+        return
+    try:
+        Path(destination).write_text(text + "\n", encoding="utf-8")
+    except OSError as exc:
+        raise InputError(f"--json: cannot write {destination}: {exc.strerror or exc}") from None
+
+
+# Camera options shared by every command that takes a pair of images.
+CameraOption = Annotated[
+    Path | None,
+    typer.Option("--camera", help="Calibration file of camera 1 (OpenCV YAML/XML, ROS camera_info, JSON)."),
+]
+KOption = Annotated[str | None, typer.Option("--K", help="Camera 1 intrinsics 'fx,fy,cx,cy'.")]
+Camera2Option = Annotated[
+    Path | None, typer.Option("--camera2", help="Calibration file of camera 2 (default: camera 1).")
+]
+K2Option = Annotated[str | None, typer.Option("--K2", help="Camera 2 intrinsics 'fx,fy,cx,cy'.")]
