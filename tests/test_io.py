@@ -494,3 +494,43 @@ def test_read_image_size_reads_the_header_only(tmp_path):
     (tmp_path / "empty.png").write_bytes(b"")
     with pytest.raises(ImageError, match="empty"):
         read_image_size(tmp_path / "empty.png", name="image1")
+
+
+def _jpeg_bytes() -> bytes:
+    rng = np.random.default_rng(3)
+    image = cv2.GaussianBlur(rng.integers(0, 256, size=(120, 160, 3), dtype=np.uint8), (5, 5), 0)
+    ok, encoded = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, 90])
+    assert ok
+    return encoded.tobytes()
+
+
+def test_corrupt_jpeg_data_is_refused_with_the_decoder_message(tmp_path, capfd):
+    data = bytearray(_jpeg_bytes())
+    # Damage the entropy-coded data in the middle: libjpeg only warns and returns smeared blocks.
+    middle = len(data) // 2
+    data[middle : middle + 40] = b"\xff\xd0" * 20  # restart markers where none belong
+    path = tmp_path / "damaged.jpg"
+    path.write_bytes(bytes(data))
+    with pytest.raises(ImageError, match=r"image: .*damaged\.jpg has corrupt JPEG data \(Corrupt JPEG data"):
+        load_image(path)
+    # The decoder's own warning does not leak onto the terminal.
+    assert "Corrupt JPEG" not in capfd.readouterr().err
+
+
+def test_undecodable_png_names_the_decoder_reason(tmp_path, capfd):
+    ok, encoded = cv2.imencode(".png", np.full((40, 50), 128, np.uint8))
+    data = bytearray(encoded.tobytes())
+    data[40] ^= 0xFF  # inside IDAT: its CRC no longer matches
+    path = tmp_path / "crc.png"
+    path.write_bytes(bytes(data))
+    with pytest.raises(ImageError, match=r"cannot decode .*crc\.png as PNG: .*(CRC|incomplete)"):
+        load_image(path)
+    assert "libpng" not in capfd.readouterr().err
+
+
+def test_trailing_junk_before_the_end_marker_is_accepted(tmp_path, capfd):
+    data = _jpeg_bytes()
+    path = tmp_path / "junk.jpg"
+    path.write_bytes(data[:-2] + b"\x00" * 7 + data[-2:])  # a common quirk of camera firmware
+    assert load_image(path).shape == (120, 160, 3)
+    assert capfd.readouterr().err == ""

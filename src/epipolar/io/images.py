@@ -15,6 +15,9 @@ from __future__ import annotations
 import os
 import re
 import struct
+import sys
+import tempfile
+import threading
 from pathlib import Path
 from typing import Any
 
@@ -209,18 +212,52 @@ def _from_file(p: Path, name: str, max_pixels: int) -> np.ndarray:
         raise ImageError(f"{name}: {p} is truncated ({problem}; {len(data)} bytes)")
 
     try:
-        decoded = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_UNCHANGED)
+        decoded, messages = _decode_quietly(data)
     except cv2.error as exc:
         reason = str(exc).strip().splitlines()[0] if str(exc).strip() else "cv2.error"
         raise ImageError(f"{name}: cannot decode {p} as {fmt}: {reason}") from None
     if decoded is None or decoded.size == 0:
-        raise ImageError(f"{name}: cannot decode {p} as {fmt} (corrupt or unsupported variant)")
+        detail = f": {'; '.join(messages)}" if messages else " (corrupt or unsupported variant)"
+        raise ImageError(f"{name}: cannot decode {p} as {fmt}{detail}")
+    damage = [message for message in messages if not _BENIGN_DECODER_MESSAGE.search(message)]
+    if damage:
+        # libjpeg decodes corrupt entropy data into grey or smeared blocks and only warns: refuse it.
+        raise ImageError(f"{name}: {p} has corrupt {fmt} data ({damage[0]})")
     if decoded.shape[0] * decoded.shape[1] > max_pixels:  # header and content disagree: still refuse
         raise ImageError(
             f"{name}: {p} decodes to {decoded.shape[1]}x{decoded.shape[0]} pixels, "
             f"over the limit max_pixels={max_pixels}"
         )
     return _from_array(decoded, f"{name} ({p})", rgb=False)
+
+
+#: Decoder warnings that leave the pixels intact (junk after the last scan, before the end marker).
+_BENIGN_DECODER_MESSAGE = re.compile(r"extraneous bytes before marker 0xd9", re.IGNORECASE)
+_DECODE_LOCK = threading.Lock()
+#: OpenCV's own log lines start "[ WARN:0@0.147] global grfmt_png.cpp:792 readFromStreamOrBuffer ".
+_OPENCV_LOG_PREFIX = re.compile(r"^\[\s*\w+:\d+@[\d.]+\]\s+global\s+\S+\s+\S+\s+")
+
+
+def _decode_quietly(data: bytes) -> tuple[np.ndarray | None, list[str]]:
+    """``cv2.imdecode`` with what libpng / libjpeg print on file descriptor 2 caught and returned.
+
+    Those libraries write warnings ("Corrupt JPEG data: premature end of data segment") straight to
+    the process's stderr, where they would bury our one-line error; here they become part of it.
+    The lock keeps two threads from swapping descriptor 2 at once.
+    """
+    with _DECODE_LOCK, tempfile.TemporaryFile() as caught:
+        sys.stderr.flush()
+        saved = os.dup(2)
+        os.dup2(caught.fileno(), 2)
+        try:
+            decoded = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_UNCHANGED)
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+        caught.seek(0)
+        text = caught.read().decode("utf-8", errors="replace")
+    messages = [_OPENCV_LOG_PREFIX.sub("", line).strip() for line in text.splitlines()]
+    return decoded, [message for message in messages if message]
 
 
 def _sniff(data: bytes) -> str | None:
