@@ -1,0 +1,54 @@
+"""Determinism: the same inputs and options give byte-identical JSON (timings excepted) in two processes."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import cv2
+import pytest
+
+
+def strip_timings(value):
+    """Drop every wall-clock field ("timings", "seconds", "*_s") so the rest can be compared byte for byte."""
+    if isinstance(value, dict):
+        return {
+            key: strip_timings(item)
+            for key, item in value.items()
+            if key not in ("timings", "seconds") and not key.endswith("_s")
+        }
+    if isinstance(value, list):
+        return [strip_timings(item) for item in value]
+    return value
+
+
+def run_cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "epipolar", *args], capture_output=True, text=True, timeout=300, check=False
+    )
+
+
+@pytest.fixture(scope="module")
+def motorcycle_files(tmp_path_factory, motorcycle):
+    folder = tmp_path_factory.mktemp("pair")
+    left, right = folder / "left.png", folder / "right.png"
+    cv2.imwrite(str(left), motorcycle.left)
+    cv2.imwrite(str(right), motorcycle.right)
+    K = motorcycle.camera_left.K
+    return left, right, f"{K[0, 0]},{K[1, 1]},{K[0, 2]},{K[1, 2]}"
+
+
+@pytest.mark.parametrize("extra", [(), ("--features", "sift", "--backend", "opencv-usac-accurate")])
+def test_analyze_json_is_identical_in_two_processes(tmp_path, motorcycle_files, extra):
+    left, right, K = motorcycle_files
+    texts = []
+    for run in range(2):
+        out = tmp_path / f"run{run}.json"
+        done = run_cli(
+            "analyze", str(left), str(right), "--K", K, "--matrices", "-q", "--json", str(out), *extra
+        )
+        assert done.returncode in (0, 1), done.stderr
+        texts.append(json.dumps(strip_timings(json.loads(out.read_text())), sort_keys=True))
+    assert texts[0] == texts[1]
+    assert '"verdict"' in texts[0]
