@@ -74,7 +74,7 @@ def check_rectified(
 
     ``what`` names the source of the rectification in the reasons ("rig", "rectified input", "F").
     """
-    matches = matches if matches is not None else match_pair(left, right)
+    matches = matches if matches is not None else match_pair(left, right, 1024, 4000, "sift")
     stats = matches.dy_stats()
     if stats["matches"] < 8:
         reason = f"only {stats['matches']} matches on the rectified pair: cannot check |dy|"
@@ -85,10 +85,15 @@ def check_rectified(
     reasons = []
     median, p90 = stats["median_abs_dy_px"], stats["p90_abs_dy_px"]
     if median > MAX_MEDIAN_DY_PX:
+        causes = (
+            "the pair is not rectified by this rig; likely a wrong rig for these cameras, left and right "
+            "swapped, or images at another resolution than the calibration's"
+            if what == "rig"
+            else f"the {what} is not rectified (epipolar lines are not image rows)"
+        )
         reasons.append(
-            f"median |dy| of {stats['matches']} matches is {median:.2f} px (> {MAX_MEDIAN_DY_PX} px): "
-            f"the pair is not rectified by this {what}; likely a wrong rig for these cameras, "
-            "left and right swapped, or images at another resolution than the calibration's"
+            f"median |dy| of {stats['matches']} matches is {median:.2f} px "
+            f"(> {MAX_MEDIAN_DY_PX} px): {causes}"
         )
     if negative is not None and negative > 0.5:
         reasons.append(

@@ -161,23 +161,30 @@ def load_rig(path: str | os.PathLike[str]) -> StereoRig:
     return StereoRig(camera1, camera2, R, T, rms)
 
 
-def save_ros_camera_info(rig: StereoRig, side: str, path: str | os.PathLike[str]) -> Path:
-    """Write one camera of the rig as a ROS ``camera_info`` YAML (with its rectification R and P)."""
-    camera = rig.camera1 if side == "left" else rig.camera2
-    rect = rig.rectification()
-    R, P = (rect["R1"], rect["P1"]) if side == "left" else (rect["R2"], rect["P2"])
+def ros_camera_info(
+    camera: Camera, name: str, R: np.ndarray | None = None, P: np.ndarray | None = None
+) -> dict:
+    """A ROS ``sensor_msgs/CameraInfo`` YAML document of ``camera`` (rectification ``R`` 3x3 and
+    projection ``P`` 3x4 default to the identity and ``[K | 0]``)."""
+    if camera.image_size is None:
+        raise CalibrationError(f"{name}: image size unknown, ROS camera_info needs it")
     dist = [float(v) for v in camera.dist] or [0.0] * 5
-    model = "plumb_bob" if len(dist) == 5 else "rational_polynomial"
-    doc = {
+    R = np.eye(3) if R is None else np.asarray(R, dtype=np.float64)
+    P = np.hstack([camera.K, np.zeros((3, 1))]) if P is None else np.asarray(P, dtype=np.float64)
+    return {
         "image_width": int(camera.image_size[0]),
         "image_height": int(camera.image_size[1]),
-        "camera_name": side,
+        "camera_name": name,
         "camera_matrix": {"rows": 3, "cols": 3, "data": [float(v) for v in camera.K.ravel()]},
-        "distortion_model": model,
+        "distortion_model": "plumb_bob" if len(dist) <= 5 else "rational_polynomial",
         "distortion_coefficients": {"rows": 1, "cols": len(dist), "data": dist},
         "rectification_matrix": {"rows": 3, "cols": 3, "data": [float(v) for v in R.ravel()]},
         "projection_matrix": {"rows": 3, "cols": 4, "data": [float(v) for v in P.ravel()]},
     }
+
+
+def write_ros_camera_info(document: dict, path: str | os.PathLike[str]) -> Path:
+    """Write a document of :func:`ros_camera_info` as YAML. Returns the path."""
     p = Path(path)
-    p.write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
+    p.write_text(yaml.safe_dump(document, sort_keys=False), encoding="utf-8")
     return p

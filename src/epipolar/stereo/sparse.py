@@ -15,6 +15,7 @@ import cv2
 import numpy as np
 
 from epipolar.errors import BackendError
+from epipolar.features import detect, match
 from epipolar.io.images import to_gray
 
 
@@ -55,14 +56,31 @@ class RectifiedMatches:
 
 
 def match_pair(
-    left: np.ndarray, right: np.ndarray, max_side: int = 640, max_features: int = 1000
+    left: np.ndarray,
+    right: np.ndarray,
+    max_side: int = 640,
+    max_features: int = 1000,
+    detector: str = "orb",
 ) -> RectifiedMatches:
-    """Match ``left`` and ``right`` ((H, W) or (H, W, 3) uint8) with single-level ORB and the mutual check."""
+    """Match ``left`` and ``right`` ((H, W) or (H, W, 3) uint8) with the mutual check.
+
+    ``detector="orb"``: single-level ORB (fast; integer keypoint positions at full resolution, fine
+    for a disparity range). ``"sift"``: SIFT with the ratio test (sub-pixel positions, far fewer wrong
+    matches on repetitive texture such as a chessboard): what the |dy| check wants.
+    """
     gray_left, gray_right = to_gray(left), to_gray(right)
     scale = min(1.0, max_side / max(gray_left.shape))
     if scale < 1.0:
         gray_left = cv2.resize(gray_left, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
         gray_right = cv2.resize(gray_right, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
+    if detector == "sift":
+        found = match(
+            detect(gray_left, "sift", max_features, scale),
+            detect(gray_right, "sift", max_features, scale),
+            ratio=0.8,
+            cross_check=True,
+        )
+        return RectifiedMatches(found.pts1, found.pts2)
     orb = cv2.ORB_create(max_features, nlevels=1)
     try:
         keypoints_left, descriptors_left = orb.detectAndCompute(gray_left, None)

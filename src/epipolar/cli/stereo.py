@@ -1,0 +1,438 @@
+"""``epipolar calibrate``, ``epipolar rectify`` and ``epipolar depth``: the stereo commands.
+
+Outputs go to a hidden temporary folder beside the destination and are moved in only when every
+file is written, so a failed run leaves nothing half-written behind.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import glob
+import json
+import os
+import shutil
+import tempfile
+import time
+from enum import Enum
+from pathlib import Path
+from typing import Annotated
+
+import cv2
+import numpy as np
+import typer
+
+from epipolar.cli.common import EXIT_GATE, EXIT_RELIABLE, app, check_writable, guarded, stderr
+from epipolar.errors import CalibrationError, InputError, OptionError
+
+
+class Method(str, Enum):
+    sgbm = "sgbm"
+    bm = "bm"
+
+
+class Unit(str, Enum):
+    mm = "mm"
+    cm = "cm"
+    m = "m"
+
+
+@contextlib.contextmanager
+def staged_output(directory: Path, flag: str = "--output"):
+    """Yield a temporary folder; on success move its files into ``directory`` (created if needed)."""
+    directory = Path(directory)
+    if directory.exists() and not directory.is_dir():
+        raise InputError(f"{flag}: expected a folder, got a file: {directory}")
+    parent = directory.parent if str(directory.parent) else Path(".")
+    if not parent.is_dir():
+        raise InputError(f"{flag}: folder does not exist: {parent}")
+    if not os.access(parent, os.W_OK) or (directory.exists() and not os.access(directory, os.W_OK)):
+        raise InputError(f"{flag}: cannot write into {directory}: permission denied")
+    staging = Path(tempfile.mkdtemp(prefix=f".{directory.name}.partial-", dir=parent))
+    try:
+        yield staging
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    directory.mkdir(exist_ok=True)
+    for item in staging.iterdir():
+        os.replace(item, directory / item.name)
+    staging.rmdir()
+
+
+def _imwrite(path: Path, image: np.ndarray) -> None:
+    if not cv2.imwrite(str(path), image):
+        raise InputError(f"cannot write {path}")
+
+
+def _write_json(path: Path, payload: dict) -> None:
+    path.write_text(
+        json.dumps(payload, indent=2, allow_nan=False, default=_jsonable) + "\n", encoding="utf-8"
+    )
+
+
+def _jsonable(value):
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(type(value).__name__)
+
+
+def _expand(patterns: list[str], flag: str) -> list[Path]:
+    paths: list[Path] = []
+    for pattern in patterns:
+        found = sorted(glob.glob(pattern)) if glob.has_magic(pattern) else [pattern]
+        if not found:
+            raise InputError(f"{flag}: no file matches {pattern!r}")
+        paths += [Path(p) for p in found]
+    for p in paths:
+        if not p.is_file():
+            raise InputError(f"{flag}: file not found: {p}")
+    return paths
+
+
+def _load_rig(path: Path, width: int, height: int, scale_rig: bool):
+    from epipolar.stereo.rectify import check_pair_size
+    from epipolar.stereo.rig import load_rig
+
+    rig = load_rig(path)
+    if scale_rig and rig.image_size != (width, height):
+        rig = rig.scaled(width, height)
+    probe = np.zeros((height, width), np.uint8)
+    check_pair_size(probe, probe, rig)
+    return rig
+
+
+@app.command()
+@guarded
+def calibrate(
+    left: Annotated[list[str], typer.Option("--left", help="Left (or only) images: a quoted glob or files.")],
+    output: Annotated[Path, typer.Option("--output", "-o", help="Calibration file to write (YAML).")],
+    board: Annotated[str, typer.Option(help="COLSxROWS: chessboard inner corners, ChArUco squares.")] = "9x6",
+    square: Annotated[float, typer.Option(help="Square side (its unit is the rig's, e.g. metres).")] = 0.025,
+    right: Annotated[list[str] | None, typer.Option("--right", help="Right images for a stereo rig.")] = None,
+    charuco: Annotated[bool, typer.Option(help="The board is a ChArUco board.")] = False,
+    marker: Annotated[float | None, typer.Option(help="ChArUco marker side (default 0.75 square).")] = None,
+    dictionary: Annotated[str, typer.Option(help="ChArUco dictionary, e.g. 5x5_100.")] = "5x5_100",
+    ros_dir: Annotated[Path | None, typer.Option(help="Also write ROS camera_info YAML files here.")] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No summary.")] = False,
+) -> None:
+    """Calibrate a camera (--left) or a stereo rig (--left and --right) from board images."""
+    from rich.progress import Progress
+
+    from epipolar.stereo.calibrate import Board, calibrate_camera, calibrate_stereo, detect_views
+    from epipolar.stereo.rig import ros_camera_info, save_rig, write_ros_camera_info
+
+    if square <= 0:
+        raise OptionError(f"--square: expected a positive size, got {square}")
+    target = Board.parse(
+        board, square, "charuco" if charuco else "chessboard", marker=marker, dictionary=dictionary
+    )
+    check_writable(str(output), "--output")
+    left_paths = _expand(left, "--left")
+    right_paths = _expand(right, "--right") if right else None
+    if right_paths is not None and len(right_paths) != len(left_paths):
+        raise InputError(
+            f"--left, --right: {len(left_paths)} left images but {len(right_paths)} right images"
+        )
+    if ros_dir is not None and not ros_dir.is_dir():
+        raise InputError(f"--ros-dir: folder does not exist: {ros_dir}")
+    total = len(left_paths) + len(right_paths or [])
+    with Progress(console=stderr, transient=True, disable=quiet) as progress:
+        task = progress.add_task("finding corners", total=total)
+        step = lambda _path: progress.advance(task)  # noqa: E731
+        views_left = detect_views(left_paths, target, step)
+        views_right = detect_views(right_paths, target, step) if right_paths else None
+    if views_right is None:
+        result = calibrate_camera(views_left, "camera")
+        from epipolar.io.calibration import save_camera
+
+        save_camera(result.camera, output)
+        if ros_dir is not None:
+            write_ros_camera_info(ros_camera_info(result.camera, "camera"), ros_dir / "camera.yaml")
+        if not quiet:
+            stderr.print(f"RMS {result.rms:.3f} px over {len(result.per_view_rms)} views")
+            for name, error in result.rejected.items():
+                stderr.print(f"rejected {name}: RMS {error:.2f} px (outlier view)")
+            for name in result.not_found:
+                stderr.print(f"no board in {name}")
+        return
+    rig = calibrate_stereo(views_left, views_right)
+    save_rig(rig, output)
+    if ros_dir is not None:
+        rect = rig.rectification()
+        write_ros_camera_info(
+            ros_camera_info(rig.camera1, "left", rect["R1"], rect["P1"]), ros_dir / "left.yaml"
+        )
+        write_ros_camera_info(
+            ros_camera_info(rig.camera2, "right", rect["R2"], rect["P2"]), ros_dir / "right.yaml"
+        )
+    if not quiet:
+        info = rig.info
+        stderr.print(
+            f"stereo RMS {rig.rms:.3f} px over {info['views']} pairs (left {info['rms_left']:.3f}, "
+            f"right {info['rms_right']:.3f}); baseline {rig.baseline:.4g} (unit of --square)"
+        )
+        for name, why in info["rejected"].items():
+            stderr.print(f"rejected {name}: {why} (outlier view)")
+        for name in info["not_found"]:
+            stderr.print(f"no board in both images of {name}")
+
+
+@app.command()
+@guarded
+def rectify(
+    left: Annotated[Path, typer.Argument(help="Left image.", show_default=False)],
+    right: Annotated[Path, typer.Argument(help="Right image.", show_default=False)],
+    output: Annotated[Path, typer.Option("--output", "-o", help="Folder for the results.")],
+    rig: Annotated[Path | None, typer.Option(help="Stereo calibration (epipolar calibrate).")] = None,
+    scale_rig: Annotated[bool, typer.Option(help="Scale the rig to the images' resolution.")] = False,
+    step: Annotated[int, typer.Option(help="Overlay line spacing, px.")] = 32,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No summary.")] = False,
+) -> None:
+    """Rectify a pair with a calibrated rig, or from F when no --rig is given, and check |dy|."""
+    from epipolar.io.images import load_image
+    from epipolar.stereo.rectify import check_pair_size, check_rectified, rectifier_for
+    from epipolar.viz.stereo import draw_rectified_pair
+
+    image_left, image_right = load_image(left, "left"), load_image(right, "right")
+    check_pair_size(image_left, image_right)
+    height, width = image_left.shape[:2]
+    summary: dict = {}
+    if rig is not None:
+        the_rig = _load_rig(rig, width, height, scale_rig)
+        out_left, out_right = rectifier_for(the_rig).rectify(image_left, image_right)
+        check = check_rectified(out_left, out_right, what="rig")
+        summary.update(mode="calibrated", check=check.to_dict())
+        reasons = check.reasons
+    else:
+        out_left, out_right, summary = _rectify_from_f(image_left, image_right)
+        reasons = summary["reasons"]
+    with staged_output(output) as folder:
+        _imwrite(folder / "left_rectified.png", out_left)
+        _imwrite(folder / "right_rectified.png", out_right)
+        _imwrite(folder / "overlay.png", draw_rectified_pair(out_left, out_right, step))
+        _write_json(folder / "summary.json", {**summary, "ok": not reasons, "reasons": reasons})
+    if not quiet:
+        stats = summary["check"]
+        if stats.get("median_abs_dy_px") is not None:
+            stderr.print(
+                f"|dy| median {stats['median_abs_dy_px']:.2f} px, 90% {stats['p90_abs_dy_px']:.2f} px "
+                f"over {stats['matches']} matches"
+            )
+        for reason in reasons:
+            stderr.print(f"[yellow]warning:[/yellow] {reason}", highlight=False)
+    raise typer.Exit(EXIT_GATE if reasons else EXIT_RELIABLE)
+
+
+def _rectify_from_f(image_left: np.ndarray, image_right: np.ndarray):
+    from epipolar.estimate import fit_fundamental
+    from epipolar.features import detect, match
+    from epipolar.io.images import to_gray
+    from epipolar.stereo.rectify import rectify_uncalibrated
+
+    features = [detect(to_gray(img), "sift", 4000) for img in (image_left, image_right)]
+    matches = match(*features, ratio=0.8)
+    if len(matches) < 8:
+        raise InputError(f"only {len(matches)} matches between the images: cannot estimate F to rectify")
+    fit = fit_fundamental(matches.pts1, matches.pts2, threshold=1.0)
+    if not fit.ok or fit.inliers.sum() < 8:
+        raise InputError(f"no fundamental matrix for this pair ({fit.message or 'too few inliers'})")
+    inl = fit.inliers
+    result = rectify_uncalibrated(image_left, image_right, fit.matrix, matches.pts1[inl], matches.pts2[inl])
+    summary = {
+        "mode": "uncalibrated",
+        "inliers": int(inl.sum()),
+        "check": result.check,
+        "distortion": result.distortion,
+        "H1": result.H1,
+        "H2": result.H2,
+        "reasons": result.reasons,
+    }
+    return result.left, result.right, summary
+
+
+@app.command()
+@guarded
+def depth(
+    left: Annotated[Path, typer.Argument(help="Left image.", show_default=False)],
+    right: Annotated[Path, typer.Argument(help="Right image.", show_default=False)],
+    output: Annotated[Path, typer.Option("--output", "-o", help="Folder for the results.")],
+    rig: Annotated[Path | None, typer.Option(help="Stereo calibration: the pair is rectified first.")] = None,
+    rectified: Annotated[bool, typer.Option(help="The pair is already rectified.")] = False,
+    calib: Annotated[Path | None, typer.Option(help="Middlebury calib.txt of a rectified pair.")] = None,
+    focal: Annotated[float | None, typer.Option(help="Focal length of the rectified pair, px.")] = None,
+    baseline: Annotated[float | None, typer.Option(help="Baseline, in --unit.")] = None,
+    cx: Annotated[float | None, typer.Option(help="Principal point x, px (default: image centre).")] = None,
+    cy: Annotated[float | None, typer.Option(help="Principal point y, px (default: image centre).")] = None,
+    doffs: Annotated[float, typer.Option(help="cx_right - cx_left of the rectified pair, px.")] = 0.0,
+    unit: Annotated[Unit, typer.Option(help="Unit of --baseline and of the rig's T.")] = Unit.m,
+    scale_rig: Annotated[bool, typer.Option(help="Scale the rig to the images' resolution.")] = False,
+    method: Annotated[Method, typer.Option(help="Matcher.")] = Method.sgbm,
+    min_disparity: Annotated[int | None, typer.Option(help="Search from this disparity, px.")] = None,
+    num_disparities: Annotated[int | None, typer.Option(help="Search width, px (multiple of 16).")] = None,
+    block_size: Annotated[int, typer.Option(help="Matching window, px (odd).")] = 5,
+    wls: Annotated[bool, typer.Option(help="WLS filtering (cv2.ximgproc), twice the matching time.")] = False,
+    fill: Annotated[bool, typer.Option(help="Fill holes from their row neighbours.")] = True,
+    z_min: Annotated[float | None, typer.Option(help="Drop points nearer than this (unit of depth).")] = None,
+    z_max: Annotated[
+        float | None, typer.Option(help="Drop points farther than this (unit of depth).")
+    ] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No summary.")] = False,
+) -> None:
+    """Dense disparity, depth and a coloured point cloud of a stereo pair."""
+    from epipolar.io.images import load_image
+    from epipolar.io.middlebury import read_middlebury_calib
+    from epipolar.io.pfm import write_pfm
+    from epipolar.io.ply import write_ply
+    from epipolar.stereo.disparity import DisparityOptions, compute_disparity
+    from epipolar.stereo.reconstruct import (
+        RectifiedGeometry,
+        depth_from_disparity,
+        depth_to_png16,
+        points_from_disparity,
+    )
+    from epipolar.stereo.rectify import RectificationError, check_pair_size, check_rectified, rectifier_for
+    from epipolar.stereo.sparse import match_pair
+    from epipolar.viz.stereo import draw_disparity
+
+    start_all = time.perf_counter()
+    timings: dict[str, float] = {}
+    if (rig is None) == (not rectified):
+        raise OptionError(
+            "--rig, --rectified: give exactly one (a calibrated rig, or an already rectified pair)"
+        )
+    if rig is not None and (calib or focal or baseline):
+        raise OptionError(
+            "--calib, --focal, --baseline: only with --rectified (the rig has its own calibration)"
+        )
+    if calib is not None and (focal is not None or baseline is not None):
+        raise OptionError("--calib, --focal/--baseline: give one or the other")
+    if (focal is None) != (baseline is None):
+        raise OptionError("--focal, --baseline: give both")
+    if z_min is not None and z_max is not None and z_min >= z_max:
+        raise OptionError(f"--z-min, --z-max: expected z_min < z_max, got {z_min} >= {z_max}")
+    options = DisparityOptions(
+        method=method.value,
+        min_disparity=min_disparity,
+        num_disparities=num_disparities,
+        block_size=block_size,
+        wls=wls,
+        fill_holes=fill,
+    )
+
+    start = time.perf_counter()
+    image_left, image_right = load_image(left, "left"), load_image(right, "right")
+    check_pair_size(image_left, image_right)
+    height, width = image_left.shape[:2]
+    timings["load_s"] = time.perf_counter() - start
+    geometry = None
+    summary: dict = {}
+    if rig is not None:
+        the_rig = _load_rig(rig, width, height, scale_rig)
+        start = time.perf_counter()
+        image_left, image_right = rectifier_for(the_rig).rectify(image_left, image_right)
+        timings["rectify_s"] = time.perf_counter() - start
+        geometry = RectifiedGeometry.from_q(the_rig.rectification()["Q"], unit=unit.value)
+        summary["rig"] = str(rig)
+    else:
+        if calib is not None:
+            mb = read_middlebury_calib(calib)
+            size = mb.camera0.image_size
+            if size is not None and size != (width, height):
+                raise CalibrationError(
+                    f"--calib: {calib} is for {size[0]}x{size[1]} images, these are {width}x{height}"
+                )
+            K = mb.camera0.K
+            geometry = RectifiedGeometry(mb.focal, K[0, 2], K[1, 2], mb.baseline, mb.doffs, "mm")
+        elif focal is not None:
+            geometry = RectifiedGeometry(
+                focal,
+                (width - 1) / 2 if cx is None else cx,
+                (height - 1) / 2 if cy is None else cy,
+                baseline,
+                doffs,
+                unit.value,
+            )
+    start = time.perf_counter()
+    matches = match_pair(image_left, image_right, 1024, 4000, "sift")
+    check = check_rectified(image_left, image_right, matches, what="rig" if rig else "pair")
+    timings["check_s"] = time.perf_counter() - start
+    summary["rectification_check"] = check.to_dict()
+    if rectified and not check.ok:
+        raise RectificationError(
+            "--rectified: the pair does not look rectified: "
+            + "; ".join(check.reasons)
+            + " (pass --rig with the stereo calibration instead)"
+        )
+    result = compute_disparity(image_left, image_right, options, matches=matches)
+    timings.update({f"disparity_{k}": v for k, v in result.timings.items() if k != "total_s"})
+    disparity = result.disparity
+    z_range = None
+    if z_min is not None or z_max is not None:
+        z_range = (z_min if z_min is not None else 0.0, z_max if z_max is not None else np.inf)
+    start = time.perf_counter()
+    depth_map = depth_from_disparity(disparity, geometry, z_range) if geometry else None
+    if geometry is not None:
+        points, colors = points_from_disparity(disparity, geometry, image_left, z_range)
+    else:  # no calibration: the point cloud is in (x px, y px, disparity px) for inspection
+        valid = np.isfinite(disparity)
+        ys, xs = np.nonzero(valid)
+        points = np.stack([xs, ys, disparity[valid]], axis=1).astype(np.float32)
+        rgb = image_left[..., ::-1] if image_left.ndim == 3 else np.repeat(image_left[..., None], 3, 2)
+        colors = np.ascontiguousarray(rgb[valid])
+    timings["depth_s"] = time.perf_counter() - start
+    summary.update(
+        image_size=[width, height],
+        disparity_range={
+            "min_disparity": result.min_disparity,
+            "num_disparities": result.num_disparities,
+            "max_disparity": result.min_disparity + result.num_disparities - 1,
+            "source": result.range_source,
+            "sparse": result.sparse,
+        },
+        method=method.value,
+        density=result.density,
+        measured_density=float(result.measured.mean()),
+        points=int(len(points)),
+    )
+    if geometry is not None:
+        finite = depth_map[np.isfinite(depth_map)]
+        summary["geometry"] = {
+            "focal_px": geometry.focal,
+            "cx_px": geometry.cx,
+            "cy_px": geometry.cy,
+            "baseline": geometry.baseline,
+            "doffs_px": geometry.doffs,
+            "unit": geometry.unit,
+        }
+        summary["depth"] = {
+            "unit": geometry.unit,
+            "median": float(np.median(finite)) if finite.size else None,
+            "min": float(finite.min()) if finite.size else None,
+            "max": float(finite.max()) if finite.size else None,
+        }
+    with staged_output(output) as folder:
+        start = time.perf_counter()
+        write_pfm(folder / "disparity.pfm", disparity)
+        _imwrite(folder / "disparity.png", draw_disparity(disparity))
+        if depth_map is not None:
+            write_pfm(folder / "depth.pfm", depth_map)
+            _imwrite(folder / "depth.png", depth_to_png16(depth_map, geometry.unit))
+        write_ply(folder / "points.ply", points, colors)
+        if rig is not None:
+            _imwrite(folder / "left_rectified.png", image_left)
+        timings["write_s"] = time.perf_counter() - start
+        timings["total_s"] = time.perf_counter() - start_all
+        summary["timings"] = timings
+        _write_json(folder / "summary.json", summary)
+    if not quiet:
+        r = summary["disparity_range"]
+        stderr.print(
+            f"disparity {r['min_disparity']}..{r['max_disparity']} px ({r['source']}), density "
+            f"{100 * result.density:.1f} % (measured {100 * summary['measured_density']:.1f} %), "
+            f"{len(points)} points, {timings['total_s']:.2f} s"
+        )
+        for reason in check.reasons:
+            stderr.print(f"[yellow]warning:[/yellow] {reason}", highlight=False)
+    raise typer.Exit(EXIT_GATE if not check.ok else EXIT_RELIABLE)
