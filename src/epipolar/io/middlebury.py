@@ -84,6 +84,7 @@ def read_middlebury_calib(path: str | os.PathLike[str]) -> MiddleburyCalib:
         except ValueError:
             raise CalibrationError(f"{p}: {key}: expected a number, got {values[key]!r}") from None
 
+    K0, K1 = matrix("cam0"), matrix("cam1")
     width, height = number("width", False), number("height", False)
     size = (int(width), int(height)) if width and height else None
     baseline = number("baseline")
@@ -91,8 +92,8 @@ def read_middlebury_calib(path: str | os.PathLike[str]) -> MiddleburyCalib:
         raise CalibrationError(f"{p}: baseline: expected a positive length (mm), got {baseline}")
     ndisp = number("ndisp", False)
     return MiddleburyCalib(
-        camera0=Camera(matrix("cam0"), image_size=size, name="cam0"),
-        camera1=Camera(matrix("cam1"), image_size=size, name="cam1"),
+        camera0=Camera(K0, image_size=size, name="cam0"),
+        camera1=Camera(K1, image_size=size, name="cam1"),
         baseline=baseline,
         doffs=number("doffs"),
         ndisp=int(ndisp) if ndisp is not None else None,
