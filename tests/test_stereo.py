@@ -221,7 +221,8 @@ def test_ply_round_trip(tmp_path):
 def test_middlebury_calib(tmp_path):
     path = tmp_path / "calib.txt"
     path.write_text(
-        "cam0=[999.421 0 294.182; 0 999.421 252.932; 0 0 1]\ncam1=[999.421 0 326.96; 0 999.421 252.932; 0 0 1]\n"
+        "cam0=[999.421 0 294.182; 0 999.421 252.932; 0 0 1]\n"
+        "cam1=[999.421 0 326.96; 0 999.421 252.932; 0 0 1]\n"
         "doffs=32.778\nbaseline=193.001\nwidth=741\nheight=497\nndisp=70\nvmin=7\nvmax=65\n"
     )
     calib = read_middlebury_calib(path)
