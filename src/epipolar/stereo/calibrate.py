@@ -9,6 +9,7 @@ per-view errors.
 A view is an outlier when its RMS reprojection error exceeds ``max(OUTLIER_FACTOR * median,
 OUTLIER_FLOOR_PX)``: a blurred or mis-detected board shows up as one view with several times the
 others' error (OpenCV's own stereo sample set has one at 1.18 px beside a median of 0.19 px).
+The worst view goes first and the fit is redone before judging the next one.
 Object points are in the unit of ``square`` (metres when it is 0.025), so is the rig's T.
 """
 
@@ -195,17 +196,16 @@ def calibrate_camera(views: Views, name: str = "camera") -> CameraCalibration:
     obj = [views.detections[i].object_points for i in keep]
     img = [views.detections[i].image_points for i in keep]
     rms, K, dist, errors = _mono(obj, img, views.image_size)
-    bad = _outliers(errors)
-    rejected = {views.paths[keep[i]].name: float(errors[i]) for i in np.flatnonzero(bad)}
-    if bad.any() and np.count_nonzero(~bad) >= MIN_VIEWS:
-        keep = [k for k, b in zip(keep, bad, strict=True) if not b]
-        rms, K, dist, errors = _mono(
-            [o for o, b in zip(obj, bad, strict=True) if not b],
-            [m for m, b in zip(img, bad, strict=True) if not b],
-            views.image_size,
-        )
-    else:
-        rejected = {}
+    rejected: dict[str, float] = {}
+    # Drop the worst view while it is an outlier: one bad view inflates the others' errors, so
+    # rejecting every view above the bound of the first fit would take good views with it.
+    while len(keep) > MIN_VIEWS:
+        worst = int(np.argmax(errors))
+        if not _outliers(errors)[worst]:
+            break
+        rejected[views.paths[keep[worst]].name] = float(errors[worst])
+        del keep[worst], obj[worst], img[worst]
+        rms, K, dist, errors = _mono(obj, img, views.image_size)
     camera = Camera(K, dist.reshape(-1), views.image_size, name)
     per_view = {views.paths[k].name: float(e) for k, e in zip(keep, errors, strict=True)}
     return CameraCalibration(camera, float(rms), per_view, rejected, not_found)
@@ -273,11 +273,12 @@ def calibrate_stereo(left: Views, right: Views) -> StereoRig:
     subset = list(range(len(pairs)))
     rms, K1, D1, K2, D2, R, T, _, _, _, _, errors = fit(subset)
     errors = np.asarray(errors).reshape(-1, 2)
-    bad = _outliers(errors.max(axis=1))
-    if bad.any() and np.count_nonzero(~bad) >= MIN_VIEWS:
-        for k in np.flatnonzero(bad):
-            rejected[left.paths[pairs[k]].name] = f"stereo view RMS {errors[k].max():.2f} px"
-        subset = [k for k in subset if not bad[k]]
+    while len(subset) > MIN_VIEWS:
+        worst = int(np.argmax(errors.max(axis=1)))
+        if not _outliers(errors.max(axis=1))[worst]:
+            break
+        rejected[left.paths[pairs[subset[worst]]].name] = f"stereo view RMS {errors[worst].max():.2f} px"
+        del subset[worst]
         rms, K1, D1, K2, D2, R, T, _, _, _, _, errors = fit(subset)
         errors = np.asarray(errors).reshape(-1, 2)
     info = {
