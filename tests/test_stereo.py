@@ -143,6 +143,8 @@ def test_options_are_checked():
         DisparityOptions(block_size=4)
     with pytest.raises(TypeError):
         DisparityOptions(blocksize=5)
+    with pytest.raises(OptionError, match="blocksize: unknown"):
+        compute_disparity(np.zeros((10, 20), np.uint8), np.zeros((10, 20), np.uint8), blocksize=5)
     with pytest.raises(InputError, match="right"):
         compute_disparity(np.zeros((10, 20), np.uint8), np.zeros((10, 21), np.uint8))
 

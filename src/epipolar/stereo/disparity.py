@@ -24,7 +24,7 @@ docs/benchmarks.md):
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from typing import Literal
 
 import cv2
@@ -96,7 +96,8 @@ class DisparityResult:
 
     Attributes:
         disparity: (H, W) float32 px, NaN where invalid.
-        confidence: (H, W) float32 in [0, 1]; 0 where filled or invalid.
+        confidence: (H, W) float32 in [0, 1]: ``1 / (1 + local disparity std px)`` on measured pixels, 0
+            where filled or invalid (with WLS: its left-right confidence).
         measured: (H, W) bool, True where the matcher gave a value (before hole filling).
         min_disparity, num_disparities: search range used (px).
         range_source: ``"sparse"``, ``"given"`` or ``"default"`` (too few sparse matches).
@@ -159,7 +160,13 @@ def compute_disparity(
     Returns:
         DisparityResult with float32 px disparity (NaN invalid), a confidence map and timings.
     """
-    opts = replace(options or DisparityOptions(), **overrides) if overrides else options or DisparityOptions()
+    opts = options or DisparityOptions()
+    unknown = sorted(set(overrides) - {f.name for f in fields(DisparityOptions)})
+    if unknown:
+        raise OptionError(
+            f"{unknown[0]}: unknown disparity option (known: {', '.join(f.name for f in fields(opts))})"
+        )
+    opts = replace(opts, **overrides) if overrides else opts
     if left.shape[:2] != right.shape[:2]:
         raise InputError(f"right: expected the left image's size {left.shape[:2]}, got {right.shape[:2]}")
     timings: dict[str, float] = {}
@@ -190,25 +197,24 @@ def compute_disparity(
     raw = matcher.compute(img_left, img_right)
     timings["match_s"] = time.perf_counter() - start
 
-    measured_raw = raw >= low * 16  # OpenCV writes (minDisparity - 1) * 16 where it has no value
+    # OpenCV writes (minDisparity - 1) * 16 where it has no value.
+    measured = np.ascontiguousarray(raw[:, pad:] >= low * 16)
+    confidence = None
     if opts.wls:
         start = time.perf_counter()
-        raw, wls_conf = _wls(opts, matcher, raw, img_left, img_right)
+        raw, wls_confidence = _wls(opts, matcher, raw, img_left, img_right)
+        confidence = (wls_confidence[:, pad:] / 255.0).astype(np.float32)
         timings["wls_s"] = time.perf_counter() - start
-    disparity = (raw[:, pad:].astype(np.float32) / 16.0) if pad else raw.astype(np.float32) / 16.0
-    measured = measured_raw[:, pad:].copy()
-    disparity[~measured] = np.nan
-    if opts.wls:
-        # WLS gives every pixel a value; keep the ones it is somewhat sure of.
-        disparity = (raw[:, pad:].astype(np.float32) / 16.0).copy()
-        confidence = (wls_conf[:, pad:] / 255.0).astype(np.float32)
-        disparity[~(raw[:, pad:] >= low * 16)] = np.nan
+    disparity = raw[:, pad:].astype(np.float32) / 16.0
+    disparity[raw[:, pad:] < low * 16] = np.nan
     start = time.perf_counter()
     if opts.fill_holes:
         disparity = fill_holes(disparity)
     timings["fill_s"] = time.perf_counter() - start
-    if not opts.wls:
+    if confidence is None:
         confidence = _confidence(disparity, measured)
+    else:
+        confidence[~np.isfinite(disparity)] = 0.0
     timings["total_s"] = sum(timings.values())
     return DisparityResult(disparity, confidence, measured, int(low), int(num), source, sparse, timings)
 
