@@ -255,3 +255,32 @@ def test_motorcycle_depth_with_calib_txt(shared_data, tmp_path):
     gt_depth = 999.421 * 193.001 / (gt[valid] + 32.778)
     assert np.nanmedian(np.abs(depth[valid] - gt_depth) / gt_depth) < 0.05
     assert json.loads((out / "summary.json").read_text())["depth"]["unit"] == "mm"
+
+
+def test_rectify_uncalibrated_undistorts_first(rendered_pair, tmp_path):
+    from epipolar.io.calibration import save_camera
+
+    height, width = rendered_pair.image1.shape[:2]
+    camera = Camera(rendered_pair.K, np.array([-0.15, 0.02, 0, 0, 0]), (width, height))
+    xs, ys = np.meshgrid(np.arange(width, dtype=np.float64), np.arange(height, dtype=np.float64))
+    # A distorted image shows at pixel p what the pinhole image shows at undistort(p).
+    source = camera.undistort_pixels(np.column_stack([xs.ravel(), ys.ravel()])).astype(np.float32)
+    map_x, map_y = source[:, 0].reshape(height, width), source[:, 1].reshape(height, width)
+    for name, image in (("a.png", rendered_pair.image1), ("b.png", rendered_pair.image2)):
+        cv2.imwrite(str(tmp_path / name), cv2.remap(image, map_x, map_y, cv2.INTER_LINEAR))
+    save_camera(camera, tmp_path / "camera.yaml")
+    out = tmp_path / "rect"
+    args = (
+        "rectify",
+        tmp_path / "a.png",
+        tmp_path / "b.png",
+        "-o",
+        out,
+        "--camera",
+        tmp_path / "camera.yaml",
+    )
+    result = invoke(*args)
+    assert result.exit_code in (0, 1), result.output
+    assert json.loads((out / "summary.json").read_text())["check"]["median_abs_dy_px"] < 0.5
+    with_rig = invoke(*args, "--rig", tmp_path / "camera.yaml")
+    assert with_rig.exit_code == 2 and "one or the other" in with_rig.output

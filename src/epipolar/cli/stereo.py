@@ -21,7 +21,17 @@ import cv2
 import numpy as np
 import typer
 
-from epipolar.cli.common import EXIT_GATE, EXIT_RELIABLE, app, check_writable, guarded, stderr
+from epipolar.cli.common import (
+    EXIT_GATE,
+    EXIT_RELIABLE,
+    Camera2Option,
+    CameraOption,
+    app,
+    check_writable,
+    guarded,
+    load_cameras,
+    stderr,
+)
 from epipolar.errors import CalibrationError, InputError, OptionError
 
 
@@ -187,10 +197,15 @@ def rectify(
     output: Annotated[Path, typer.Option("--output", "-o", help="Folder for the results.")],
     rig: Annotated[Path | None, typer.Option(help="Stereo calibration (epipolar calibrate).")] = None,
     scale_rig: Annotated[bool, typer.Option(help="Scale the rig to the images' resolution.")] = False,
+    camera: CameraOption = None,
+    camera2: Camera2Option = None,
     step: Annotated[int, typer.Option(help="Overlay line spacing, px.")] = 32,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No summary.")] = False,
 ) -> None:
-    """Rectify a pair with a calibrated rig, or from F when no --rig is given, and check |dy|."""
+    """Rectify a pair with a calibrated rig, or from F when no --rig is given, and check |dy|.
+
+    Without --rig, --camera / --camera2 (when given) undistort the images and matches first.
+    """
     from epipolar.io.images import load_image
     from epipolar.stereo.rectify import check_pair_size, check_rectified, rectifier_for
     from epipolar.viz.stereo import draw_rectified_pair
@@ -199,6 +214,8 @@ def rectify(
     check_pair_size(image_left, image_right)
     height, width = image_left.shape[:2]
     summary: dict = {}
+    if rig is not None and (camera is not None or camera2 is not None):
+        raise OptionError("--rig, --camera: the rig holds the cameras; give one or the other")
     if rig is not None:
         the_rig = _load_rig(rig, width, height, scale_rig)
         out_left, out_right = rectifier_for(the_rig).rectify(image_left, image_right)
@@ -206,7 +223,8 @@ def rectify(
         summary.update(mode="calibrated", check=check.to_dict())
         reasons = check.reasons
     else:
-        out_left, out_right, summary = _rectify_from_f(image_left, image_right)
+        camera1, camera2_ = load_cameras(camera, None, camera2, None)
+        out_left, out_right, summary = _rectify_from_f(image_left, image_right, camera1, camera2_ or camera1)
         reasons = summary["reasons"]
     with staged_output(output) as folder:
         _imwrite(folder / "left_rectified.png", out_left)
@@ -225,7 +243,7 @@ def rectify(
     raise typer.Exit(EXIT_GATE if reasons else EXIT_RELIABLE)
 
 
-def _rectify_from_f(image_left: np.ndarray, image_right: np.ndarray):
+def _rectify_from_f(image_left: np.ndarray, image_right: np.ndarray, camera1=None, camera2=None):
     from epipolar.estimate import fit_fundamental
     from epipolar.features import detect, match
     from epipolar.io.images import to_gray
@@ -235,11 +253,16 @@ def _rectify_from_f(image_left: np.ndarray, image_right: np.ndarray):
     matches = match(*features, ratio=0.8)
     if len(matches) < 8:
         raise InputError(f"only {len(matches)} matches between the images: cannot estimate F to rectify")
-    fit = fit_fundamental(matches.pts1, matches.pts2, threshold=1.0)
+    # F of the undistorted pixels: rectify_uncalibrated undistorts images and points the same way.
+    pts1 = camera1.undistort_pixels(matches.pts1) if camera1 is not None else matches.pts1
+    pts2 = camera2.undistort_pixels(matches.pts2) if camera2 is not None else matches.pts2
+    fit = fit_fundamental(pts1, pts2, threshold=1.0)
     if not fit.ok or fit.inliers.sum() < 8:
         raise InputError(f"no fundamental matrix for this pair ({fit.message or 'too few inliers'})")
     inl = fit.inliers
-    result = rectify_uncalibrated(image_left, image_right, fit.matrix, matches.pts1[inl], matches.pts2[inl])
+    result = rectify_uncalibrated(
+        image_left, image_right, fit.matrix, matches.pts1[inl], matches.pts2[inl], camera1, camera2
+    )
     summary = {
         "mode": "uncalibrated",
         "inliers": int(inl.sum()),
