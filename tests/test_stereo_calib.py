@@ -165,6 +165,7 @@ def test_rig_file_is_read_by_opencv(rendered_rig, tmp_path):
         assert storage.getNode(key).mat().shape == shape, key
     assert int(storage.getNode("image_width").real()) == 640
     assert storage.getNode("rms").real() == pytest.approx(rig.rms)
+    assert storage.getNode("per_view_errors").mat().shape == (10, 2)
     storage.release()
     back = load_rig(path)
     np.testing.assert_allclose(back.T, rig.T)

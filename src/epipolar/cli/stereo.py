@@ -162,6 +162,8 @@ def calibrate(
             write_ros_camera_info(ros_camera_info(result.camera, "camera"), ros_dir / "camera.yaml")
         if not quiet:
             stderr.print(f"RMS {result.rms:.3f} px over {len(result.per_view_rms)} views")
+            views = ", ".join(f"{name} {error:.2f}" for name, error in result.per_view_rms.items())
+            stderr.print(f"per-view RMS px: {views}", highlight=False)
             for name, error in result.rejected.items():
                 stderr.print(f"rejected {name}: RMS {error:.2f} px (outlier view)")
             for name in result.not_found:
@@ -183,6 +185,8 @@ def calibrate(
             f"stereo RMS {rig.rms:.3f} px over {info['views']} pairs (left {info['rms_left']:.3f}, "
             f"right {info['rms_right']:.3f}); baseline {rig.baseline:.4g} (unit of --square)"
         )
+        views = ", ".join(f"{name} {max(errors):.2f}" for name, errors in info["per_view_rms"].items())
+        stderr.print(f"per-view RMS px (worse of left / right): {views}", highlight=False)
         for name, why in info["rejected"].items():
             stderr.print(f"rejected {name}: {why} (outlier view)")
         for name in info["not_found"]:

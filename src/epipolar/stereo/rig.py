@@ -8,7 +8,8 @@ pixels): ``R1, R2`` rotate each camera into the common rectified frame, ``P1, P2
 rectified images, ``Q`` (4x4) maps ``(x, y, d, 1)`` to 3D.
 
 Files are OpenCV FileStorage YAML with the keys of OpenCV's ``stereo_calib.cpp`` sample
-(``K1 D1 K2 D2 R T E F R1 R2 P1 P2 Q``) plus ``image_width``, ``image_height`` and ``rms``, so that
+(``K1 D1 K2 D2 R T E F R1 R2 P1 P2 Q``) plus ``image_width``, ``image_height``, ``rms`` and
+``per_view_errors`` (views x 2, left / right RMS px, when calibrated here), so that
 ``cv2.FileStorage(path, cv2.FILE_STORAGE_READ)`` reads them back.
 """
 
@@ -132,6 +133,9 @@ def save_rig(rig: StereoRig, path: str | os.PathLike[str]) -> Path:
         storage.write(key, np.ascontiguousarray(value, dtype=np.float64))
     if rig.rms is not None:
         storage.write("rms", float(rig.rms))
+    per_view = rig.info.get("per_view_rms")
+    if per_view:  # (views, 2) left / right RMS px, in the order of the kept views
+        storage.write("per_view_errors", np.array(list(per_view.values()), dtype=np.float64).reshape(-1, 2))
     p.write_text(storage.releaseAndGetString(), encoding="utf-8")
     return p
 
