@@ -264,19 +264,22 @@ def fill_holes(disparity: np.ndarray) -> np.ndarray:
     valid = np.isfinite(d)
     if valid.all():
         return d.copy()
-    width = d.shape[1]
-    columns = np.arange(width)
-    # Index of the nearest valid pixel at or before / at or after each column.
-    before = np.maximum.accumulate(np.where(valid, columns, -1), axis=1)
-    after = np.minimum.accumulate(np.where(valid, columns, width)[:, ::-1], axis=1)[:, ::-1]
-    padded = np.concatenate([np.full((d.shape[0], 1), np.inf, np.float32), np.where(valid, d, np.inf)], 1)
-    padded = np.concatenate([padded, np.full((d.shape[0], 1), np.inf, np.float32)], 1)
-    rows = np.arange(d.shape[0])[:, None]
-    from_left = padded[rows, before + 1]
-    from_right = padded[rows, after + 1]
+    height, width = d.shape
+    columns = np.arange(width, dtype=np.int32)
+    # Column of the nearest valid pixel at or before / at or after each pixel (-1 / width: none).
+    before = np.maximum.accumulate(np.where(valid, columns, np.int32(-1)), axis=1)
+    after = np.minimum.accumulate(np.where(valid, columns, np.int32(width))[:, ::-1], axis=1)[:, ::-1]
+    holes = np.flatnonzero(~valid)  # gather only where needed: holes are a minority
+    row_start = (holes // width) * width
+    b, a = before.ravel()[holes], after.ravel()[holes]
+    flat = d.ravel()
+    from_left = np.where(b >= 0, flat[row_start + np.maximum(b, 0)], np.inf)
+    from_right = np.where(a < width, flat[row_start + np.minimum(a, width - 1)], np.inf)
     filled = np.minimum(from_left, from_right)
     filled[np.isinf(filled)] = np.nan
-    return np.where(valid, d, filled).astype(np.float32)
+    out = d.copy()
+    out.ravel()[holes] = filled
+    return out
 
 
 def _confidence(disparity: np.ndarray, measured: np.ndarray) -> np.ndarray:
