@@ -4,7 +4,8 @@ On a rectified pair every correct match has ``y_right == y_left`` and ``x_right 
 ``d >= 0`` the disparity (docs/conventions.md). Matches come from ORB on images downscaled so the
 longer side is at most ``max_side``, with a single pyramid level (the two views of a rectified pair
 have the same scale; one level is 2-3x faster than ORB's default 8 and the range only needs a few
-hundred matches) and the mutual check; coordinates are mapped back to input pixels.
+hundred matches: 512 px and 600 features give the same range as 640 / 1000 on both Middlebury pairs
+at half the cost) and the mutual check; coordinates are mapped back to input pixels.
 """
 
 from __future__ import annotations
@@ -58,8 +59,8 @@ class RectifiedMatches:
 def match_pair(
     left: np.ndarray,
     right: np.ndarray,
-    max_side: int = 640,
-    max_features: int = 1000,
+    max_side: int = 512,
+    max_features: int = 600,
     detector: str = "orb",
 ) -> RectifiedMatches:
     """Match ``left`` and ``right`` ((H, W) or (H, W, 3) uint8) with the mutual check.
