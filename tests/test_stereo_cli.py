@@ -284,3 +284,14 @@ def test_rectify_uncalibrated_undistorts_first(rendered_pair, tmp_path):
     assert json.loads((out / "summary.json").read_text())["check"]["median_abs_dy_px"] < 0.5
     with_rig = invoke(*args, "--rig", tmp_path / "camera.yaml")
     assert with_rig.exit_code == 2 and "one or the other" in with_rig.output
+
+
+def test_output_folder_checked_first(rectified_files, tmp_path):
+    folder, _ = rectified_files
+    missing_parent = tmp_path / "no" / "out"
+    result = invoke("depth", folder / "left.png", folder / "right.png", "--rectified", "-o", missing_parent)
+    assert result.exit_code == 2 and "folder does not exist" in result.output
+    a_file = tmp_path / "file.txt"
+    a_file.write_text("x")
+    result = invoke("rectify", folder / "left.png", folder / "right.png", "-o", a_file)
+    assert result.exit_code == 2 and "expected a folder" in result.output

@@ -1,23 +1,16 @@
 """``epipolar calibrate``, ``epipolar rectify`` and ``epipolar depth``: the stereo commands.
 
 Outputs go to a hidden temporary folder beside the destination and are moved in only when every
-file is written, so a failed run leaves nothing half-written behind.
+file is written (``cli/files.py``), so a failed run leaves nothing half-written behind.
 """
 
 from __future__ import annotations
 
-import contextlib
-import glob
-import json
-import os
-import shutil
-import tempfile
 import time
 from enum import Enum
 from pathlib import Path
 from typing import Annotated
 
-import cv2
 import numpy as np
 import typer
 
@@ -32,6 +25,13 @@ from epipolar.cli.common import (
     load_cameras,
     stderr,
 )
+from epipolar.cli.files import (
+    check_output_folder,
+    expand_patterns,
+    staged_output,
+    write_image,
+    write_json_file,
+)
 from epipolar.errors import CalibrationError, InputError, OptionError
 
 
@@ -44,61 +44,6 @@ class Unit(str, Enum):
     mm = "mm"
     cm = "cm"
     m = "m"
-
-
-@contextlib.contextmanager
-def staged_output(directory: Path, flag: str = "--output"):
-    """Yield a temporary folder; on success move its files into ``directory`` (created if needed)."""
-    directory = Path(directory)
-    if directory.exists() and not directory.is_dir():
-        raise InputError(f"{flag}: expected a folder, got a file: {directory}")
-    parent = directory.parent if str(directory.parent) else Path(".")
-    if not parent.is_dir():
-        raise InputError(f"{flag}: folder does not exist: {parent}")
-    if not os.access(parent, os.W_OK) or (directory.exists() and not os.access(directory, os.W_OK)):
-        raise InputError(f"{flag}: cannot write into {directory}: permission denied")
-    staging = Path(tempfile.mkdtemp(prefix=f".{directory.name}.partial-", dir=parent))
-    try:
-        yield staging
-    except BaseException:
-        shutil.rmtree(staging, ignore_errors=True)
-        raise
-    directory.mkdir(exist_ok=True)
-    for item in staging.iterdir():
-        os.replace(item, directory / item.name)
-    staging.rmdir()
-
-
-def _imwrite(path: Path, image: np.ndarray) -> None:
-    if not cv2.imwrite(str(path), image):
-        raise InputError(f"cannot write {path}")
-
-
-def _write_json(path: Path, payload: dict) -> None:
-    path.write_text(
-        json.dumps(payload, indent=2, allow_nan=False, default=_jsonable) + "\n", encoding="utf-8"
-    )
-
-
-def _jsonable(value):
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.generic):
-        return value.item()
-    raise TypeError(type(value).__name__)
-
-
-def _expand(patterns: list[str], flag: str) -> list[Path]:
-    paths: list[Path] = []
-    for pattern in patterns:
-        found = sorted(glob.glob(pattern)) if glob.has_magic(pattern) else [pattern]
-        if not found:
-            raise InputError(f"{flag}: no file matches {pattern!r}")
-        paths += [Path(p) for p in found]
-    for p in paths:
-        if not p.is_file():
-            raise InputError(f"{flag}: file not found: {p}")
-    return paths
 
 
 def _load_rig(path: Path, width: int, height: int, scale_rig: bool):
@@ -139,8 +84,8 @@ def calibrate(
         board, square, "charuco" if charuco else "chessboard", marker=marker, dictionary=dictionary
     )
     check_writable(str(output), "--output")
-    left_paths = _expand(left, "--left")
-    right_paths = _expand(right, "--right") if right else None
+    left_paths = expand_patterns(left, "--left")
+    right_paths = expand_patterns(right, "--right") if right else None
     if right_paths is not None and len(right_paths) != len(left_paths):
         raise InputError(
             f"--left, --right: {len(left_paths)} left images but {len(right_paths)} right images"
@@ -214,6 +159,7 @@ def rectify(
     from epipolar.stereo.rectify import check_pair_size, check_rectified, rectifier_for
     from epipolar.viz.stereo import draw_rectified_pair
 
+    check_output_folder(output)
     image_left, image_right = load_image(left, "left"), load_image(right, "right")
     check_pair_size(image_left, image_right)
     height, width = image_left.shape[:2]
@@ -231,10 +177,10 @@ def rectify(
         out_left, out_right, summary = _rectify_from_f(image_left, image_right, camera1, camera2_ or camera1)
         reasons = summary["reasons"]
     with staged_output(output) as folder:
-        _imwrite(folder / "left_rectified.png", out_left)
-        _imwrite(folder / "right_rectified.png", out_right)
-        _imwrite(folder / "overlay.png", draw_rectified_pair(out_left, out_right, step))
-        _write_json(folder / "summary.json", {**summary, "ok": not reasons, "reasons": reasons})
+        write_image(folder / "left_rectified.png", out_left)
+        write_image(folder / "right_rectified.png", out_right)
+        write_image(folder / "overlay.png", draw_rectified_pair(out_left, out_right, step))
+        write_json_file(folder / "summary.json", {**summary, "ok": not reasons, "reasons": reasons})
     if not quiet:
         stats = summary["check"]
         if stats.get("median_abs_dy_px") is not None:
@@ -348,6 +294,7 @@ def depth(
         fill_holes=fill,
     )
 
+    check_output_folder(output)
     start = time.perf_counter()
     image_left, image_right = load_image(left, "left"), load_image(right, "right")
     check_pair_size(image_left, image_right)
@@ -442,17 +389,17 @@ def depth(
     with staged_output(output) as folder:
         start = time.perf_counter()
         write_pfm(folder / "disparity.pfm", disparity)
-        _imwrite(folder / "disparity.png", draw_disparity(disparity))
+        write_image(folder / "disparity.png", draw_disparity(disparity))
         if depth_map is not None:
             write_pfm(folder / "depth.pfm", depth_map)
-            _imwrite(folder / "depth.png", depth_to_png16(depth_map, geometry.unit))
+            write_image(folder / "depth.png", depth_to_png16(depth_map, geometry.unit))
         write_ply(folder / "points.ply", points, colors)
         if rig is not None:
-            _imwrite(folder / "left_rectified.png", image_left)
+            write_image(folder / "left_rectified.png", image_left)
         timings["write_s"] = time.perf_counter() - start
         timings["total_s"] = time.perf_counter() - start_all
         summary["timings"] = timings
-        _write_json(folder / "summary.json", summary)
+        write_json_file(folder / "summary.json", summary)
     if not quiet:
         r = summary["disparity_range"]
         stderr.print(

@@ -1,0 +1,81 @@
+"""Files of the commands that write folders: staged output, images, JSON, glob patterns."""
+
+from __future__ import annotations
+
+import contextlib
+import glob
+import json
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from epipolar.errors import InputError
+
+
+def check_output_folder(directory: Path, flag: str = "--output") -> None:
+    """Refuse an output folder that cannot be created or written, before doing any work."""
+    directory = Path(directory)
+    if directory.exists() and not directory.is_dir():
+        raise InputError(f"{flag}: expected a folder, got a file: {directory}")
+    parent = directory.parent if str(directory.parent) else Path(".")
+    if not parent.is_dir():
+        raise InputError(f"{flag}: folder does not exist: {parent}")
+    if not os.access(parent, os.W_OK) or (directory.exists() and not os.access(directory, os.W_OK)):
+        raise InputError(f"{flag}: cannot write into {directory}: permission denied")
+
+
+@contextlib.contextmanager
+def staged_output(directory: Path, flag: str = "--output"):
+    """Yield a temporary folder; on success move its files into ``directory`` (created if needed)."""
+    directory = Path(directory)
+    check_output_folder(directory, flag)
+    parent = directory.parent if str(directory.parent) else Path(".")
+    staging = Path(tempfile.mkdtemp(prefix=f".{directory.name}.partial-", dir=parent))
+    try:
+        yield staging
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    directory.mkdir(exist_ok=True)
+    for item in staging.iterdir():
+        os.replace(item, directory / item.name)
+    staging.rmdir()
+
+
+def write_image(path: Path, image: np.ndarray) -> None:
+    """``cv2.imwrite`` that raises instead of returning False."""
+    if not cv2.imwrite(str(path), image):
+        raise InputError(f"cannot write {path}")
+
+
+def write_json_file(path: Path, payload: dict) -> None:
+    """JSON with NumPy arrays and scalars as lists and numbers; NaN refused (use None)."""
+    path.write_text(
+        json.dumps(payload, indent=2, allow_nan=False, default=_jsonable) + "\n", encoding="utf-8"
+    )
+
+
+def _jsonable(value):
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(type(value).__name__)
+
+
+def expand_patterns(patterns: list[str], flag: str) -> list[Path]:
+    """Files of each pattern (sorted glob matches, or the path itself), in order; missing ones raise."""
+    paths: list[Path] = []
+    for pattern in patterns:
+        found = sorted(glob.glob(pattern)) if glob.has_magic(pattern) else [pattern]
+        if not found:
+            raise InputError(f"{flag}: no file matches {pattern!r}")
+        paths += [Path(p) for p in found]
+    for p in paths:
+        if not p.is_file():
+            raise InputError(f"{flag}: file not found: {p}")
+    return paths
