@@ -329,7 +329,7 @@ def depth(
                 unit.value,
             )
     start = time.perf_counter()
-    matches = match_pair(image_left, image_right, 1024, 4000, "sift")
+    matches = match_pair(image_left, image_right, 800, 2000, "sift")
     check = check_rectified(image_left, image_right, matches, what="rig" if rig else "pair")
     timings["check_s"] = time.perf_counter() - start
     summary["rectification_check"] = check.to_dict()

@@ -74,7 +74,7 @@ def check_rectified(
 
     ``what`` names the source of the rectification in the reasons ("rig", "rectified input", "F").
     """
-    matches = matches if matches is not None else match_pair(left, right, 1024, 4000, "sift")
+    matches = matches if matches is not None else match_pair(left, right, 800, 2000, "sift")
     stats = matches.dy_stats()
     if stats["matches"] < 8:
         reason = f"only {stats['matches']} matches on the rectified pair: cannot check |dy|"
