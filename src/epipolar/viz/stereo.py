@@ -89,7 +89,8 @@ def draw_disparity(
         return image
     height = image.shape[0]
     bar = np.full((height, _LEGEND_WIDTH, 3), 255, dtype=np.uint8)
-    top, bottom = 10, max(height - 10, 11)
+    top, bottom = 22, max(height - 10, 23)
+    put_text(bar, "px", (8, 14), 0.4, (0, 0, 0))
     ramp = np.linspace(255, 0, bottom - top).astype(np.uint8)[:, None]
     colors = cv2.applyColorMap(ramp, _COLORMAP)  # (n, 1, 3), top = vmax
     bar[top:bottom, 6:20] = colors
@@ -98,6 +99,4 @@ def draw_disparity(
         value = hi - (hi - lo) * k / 4
         cv2.line(bar, (20, y), (24, y), (0, 0, 0), 1)
         put_text(bar, fmt(value), (26, min(max(y + 4, 12), height - 2)), 0.38, (0, 0, 0))
-    if len(valid) < disp.size and height > 40:
-        put_text(bar, "px", (26, height - 2), 0.38, (0, 0, 0))
     return np.hstack([image, bar])
