@@ -1,6 +1,7 @@
 """The ``epipolar`` command: one module per sub-command, all registered on ``common.app``."""
 
 from epipolar.cli import analyze as _analyze  # noqa: F401  (registers analyze, demo)
+from epipolar.cli import report as _report  # noqa: F401  (registers report)
 from epipolar.cli.common import EXIT_GATE, EXIT_INPUT, EXIT_RELIABLE, app
 
 __all__ = ["EXIT_GATE", "EXIT_INPUT", "EXIT_RELIABLE", "app", "main"]

@@ -26,6 +26,7 @@ from epipolar.cli.common import (
     stderr,
     write_json,
 )
+from epipolar.cli.outputs import FiguresOption, check_figures_dir, write_outputs
 from epipolar.errors import OptionError
 
 
@@ -55,6 +56,8 @@ def analyze(
     ] = None,
     matrices: Annotated[bool, typer.Option(help="Include F, E, H, R, t in the JSON.")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No summary.")] = False,
+    report: Annotated[str | None, typer.Option("--report", help="Also write the HTML report here.")] = None,
+    figures: FiguresOption = None,
 ) -> None:
     """Match two images, estimate F / E / H and the pose, and judge whether to trust them.
 
@@ -64,6 +67,8 @@ def analyze(
     from epipolar.twoview import analyze as run
 
     check_writable(json_out, "--json")
+    check_writable(report, "--report")
+    check_figures_dir(figures)
     cam1, cam2 = load_cameras(camera, K, camera2, K2)
     overrides = {
         "features": None if features is None else features.value,
@@ -92,6 +97,9 @@ def analyze(
     if not quiet:
         # Keep stdout clean for JSON when it goes there.
         print_summary(result, stderr if json_out == "-" else Console())
+    if report is not None or figures is not None:
+        console = None if quiet else stderr if json_out == "-" else Console()
+        write_outputs(result, image1, image2, report, figures, console)
     raise typer.Exit(EXIT_RELIABLE if result.verdict == "reliable" else EXIT_GATE)
 
 

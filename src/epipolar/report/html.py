@@ -234,7 +234,7 @@ def build_report(
     if names is None:
         names = (str(result.inputs.get("image1", "image 1")), str(result.inputs.get("image2", "image 2")))
     names = (str(names[0]), str(names[1]))
-    short = tuple(Path(n).name if not n.startswith("<") else n for n in names)
+    short = (Path(names[0]).name or names[0], Path(names[1]).name or names[1])
     summary = result.to_dict()
     pictures = []
     for key in ("matches", "epilines", "coverage", "residuals"):
@@ -258,6 +258,7 @@ def build_report(
     return template.render(
         title=title or f"{short[0]} / {short[1]}",
         names=names,
+        short=short,
         summary=summary,
         reasons=reasons,
         problems=[r for r in reasons if r["status"] in ("failed", "warning")],
