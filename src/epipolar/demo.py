@@ -18,6 +18,7 @@ from rich.table import Table
 
 from epipolar.camera import Camera
 from epipolar.geometry import rotation_error_deg, translation_error_deg
+from epipolar.report import write_report
 from epipolar.results import TwoViewResult
 from epipolar.summary import print_summary
 from epipolar.twoview import analyze
@@ -130,9 +131,19 @@ def run_demo(output: Path, console: Console) -> bool:
     payload = result.to_dict(include_matrices=True)
     payload["demo_checks"] = [{"check": n, "value": v, "bound": b, "passed": p} for n, v, b, p in checks]
     (output / "result.json").write_text(json.dumps(payload, indent=2, allow_nan=False) + "\n")
+    write_report(
+        output / "report.html",
+        result,
+        pair.left,
+        pair.right,
+        names=("Motorcycle im0 (left)", "Motorcycle im1 (right)"),
+        rectified=(pair.left, pair.right),
+        disparity=pair.disparity,
+        stereo_note="The pair is rectified as shipped; the disparity is Middlebury's ground truth.",
+    )
     ok = all(passed for *_, passed in checks)
     console.print(
-        f"wrote {output / 'result.json'}; "
+        f"wrote {output / 'result.json'} and {output / 'report.html'}; "
         + ("[green]all checks passed[/green]" if ok else "[red]some checks failed[/red]")
     )
     return ok

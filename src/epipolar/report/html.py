@@ -18,7 +18,7 @@ from epipolar.errors import InputError
 from epipolar.io.images import load_image
 from epipolar.results import TwoViewResult, jsonify
 from epipolar.viz import draw_disparity, draw_rectified_pair, result_figures
-from epipolar.viz._common import as_bgr, fit_width
+from epipolar.viz._common import as_bgr, check_int, fit_width
 from epipolar.viz.twoview import display_model
 
 #: Widest picture in the page, px; the explorer's images are smaller still (two side by side).
@@ -94,8 +94,8 @@ def _data_uri(image: np.ndarray, fmt: str = ".jpg") -> str:
     return f"data:{mime};base64,{base64.b64encode(data.tobytes()).decode('ascii')}"
 
 
-def _explorer_image(image: np.ndarray, name: str) -> dict[str, Any]:
-    small, scale = fit_width(image, EXPLORER_WIDTH)
+def _explorer_image(image: np.ndarray, name: str, max_width: int) -> dict[str, Any]:
+    small, scale = fit_width(image, max_width)
     return {
         "name": name,
         "width": int(image.shape[1]),
@@ -167,7 +167,7 @@ def _fmt(value: Any) -> str:
 
 
 def _page_data(
-    result: TwoViewResult, img1: np.ndarray, img2: np.ndarray, names: tuple[str, str]
+    result: TwoViewResult, img1: np.ndarray, img2: np.ndarray, names: tuple[str, str], max_width: int
 ) -> dict[str, Any]:
     F, fit = display_model(result)
     m = result.matches
@@ -180,7 +180,10 @@ def _page_data(
             "F": F,
             "model": None if fit is None else fit.kind,
             "thresholdPx": None if fit is None else fit.threshold_px,
-            "images": [_explorer_image(img1, names[0]), _explorer_image(img2, names[1])],
+            "images": [
+                _explorer_image(img1, names[0], max_width),
+                _explorer_image(img2, names[1], max_width),
+            ],
             "matches": {
                 "pts1": np.round(np.asarray(m.pts1), 3).reshape(-1),
                 "pts2": np.round(np.asarray(m.pts2), 3).reshape(-1),
@@ -211,6 +214,8 @@ def build_report(
     disparity: np.ndarray | None = None,
     title: str | None = None,
     names: tuple[str, str] | None = None,
+    stereo_note: str | None = None,
+    explorer_width: int = EXPLORER_WIDTH,
 ) -> str:
     """The report of one analyzed pair as a single HTML document (a string).
 
@@ -222,6 +227,8 @@ def build_report(
             rectified pair (guide lines) and the colour-mapped disparity.
         title: page title (default: the two image names).
         names: how to call the images (default: the paths given to ``analyze``).
+        stereo_note: one sentence shown above the stereo pictures (e.g. where the disparity comes from).
+        explorer_width: the explorer's images are downscaled to at most this width (px).
 
     The page's ``window.epipolarState`` exposes ``F`` (image-1 to image-2 lines in pixels of the
     images as given), each image's display ``scale`` and, after a click, the point, its epipolar line
@@ -264,8 +271,9 @@ def build_report(
         problems=[r for r in reasons if r["status"] in ("failed", "warning")],
         pictures=pictures,
         stereo=stereo,
+        stereo_note=stereo_note,
         pose=result.pose,
-        data=_page_data(result, img1, img2, short),
+        data=_page_data(result, img1, img2, short, check_int(explorer_width, "explorer_width", 16)),
         style=Markup(_resource("report.css")),
         script=Markup(script),
         script_hash=script_hash,

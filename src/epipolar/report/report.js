@@ -1,7 +1,8 @@
 // epipolar report: epipolar explorer and 3D view. No library, no network.
 // Coordinates: "original" = pixels of the images as given (OpenCV convention, pixel centres at
 // integers); "display" = pixels of the embedded, possibly downscaled JPEG, u = s (x + 0.5) - 0.5 per
-// axis; "canvas" = display pixels after the zoom / pan view transform, c = z u + t.
+// axis; "canvas" = continuous canvas coordinates after the zoom / pan view transform,
+// c = z (u + 0.5) + t (display pixel u covers [u - 0.5, u + 0.5] around its centre).
 (function () {
   "use strict";
   var data = JSON.parse(document.getElementById("epipolar-data").textContent);
@@ -118,6 +119,7 @@
     ctx.setTransform(v.z, 0, 0, v.z, v.tx, v.ty);
     ctx.imageSmoothingEnabled = v.z < 2;
     ctx.drawImage(imgs[i], 0, 0, cv.width, cv.height);
+    ctx.translate(0.5, 0.5);  // overlays are drawn in display pixel coordinates (centres at integers)
     var z = v.z;
     var r = Math.max(1.6, Math.min(3, 2.2 * Math.sqrt(cv.width / 1000)));
     for (var pass = 0; pass < 2; pass++) {
@@ -225,7 +227,7 @@
     cv.addEventListener("pointerup", function (e) {
       if (drag && !drag.moved) {
         var c = canvasPoint(cv, e), v = state.views[i];
-        pick(i, toOriginal(i, [(c[0] - v.tx) / v.z, (c[1] - v.ty) / v.z]));
+        pick(i, toOriginal(i, [(c[0] - v.tx) / v.z - 0.5, (c[1] - v.ty) / v.z - 0.5]));
       }
       drag = null;
     });
