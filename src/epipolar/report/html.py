@@ -134,7 +134,10 @@ def _points_and_cameras(result: TwoViewResult, image1: np.ndarray) -> dict[str, 
         cams.append({"K": cam["K"], "size": size, "R": world_from_cam, "C": centre})
     return {
         "xyz": np.round(xyz, 5).reshape(-1),
-        "rgb": bgr[:, ::-1].reshape(-1) if len(bgr) else [],
+        # Lifted towards white so that dark surfaces stay visible on the view's dark background.
+        "rgb": np.round(80 + 0.7 * bgr[:, ::-1].astype(np.float64)).astype(int).reshape(-1)
+        if len(bgr)
+        else [],
         "cameras": cams,
         "R": R,
         "t": t,

@@ -278,7 +278,7 @@
     var radius = Math.max(dists.length ? dists[Math.floor(0.9 * (dists.length - 1))] : 1,
                           Math.hypot(target[0], target[1], target[2]),
                           Math.hypot(c2[0] - target[0], c2[1] - target[1], c2[2] - target[2]), 0.5);
-    var depth = Math.min(Math.max(0.12 * median(zs), 0.3), 3);  // frustum depth, baseline units
+    var depth = Math.min(Math.max(0.08 * median(zs), 0.25), 2);  // frustum depth, baseline units
     var frusta = scene.cameras.map(function (cam) {
       var K = cam.K, w = cam.size[0], h = cam.size[1], R = cam.R, C = cam.C;
       var corners = [[-0.5, -0.5], [w - 0.5, -0.5], [w - 0.5, h - 0.5], [-0.5, h - 0.5]].map(function (uv) {
