@@ -75,7 +75,8 @@ class Page:
         self.page.on("pageerror", lambda e: self.errors.append(str(e)))
         self.page.on("request", lambda r: self.requests.append(r.url))
         self.page.goto(self.url)
-        self.page.wait_for_function("window.epipolarState && window.epipolarState.ready")
+        # A function, not an expression string: polling a string uses eval, which the page's CSP forbids.
+        self.page.wait_for_function("() => window.epipolarState && window.epipolarState.ready")
 
     def state(self, expression="window.epipolarState"):
         return self.page.evaluate(f"JSON.parse(JSON.stringify({expression}))")
@@ -226,7 +227,7 @@ def test_zoom_keeps_lines_correct(page, report):
         info = page.canvas(i)
         page.page.mouse.move(*to_client(info, to_canvas(info, scale_of(info, images[i]), x)))
         page.page.mouse.wheel(0, -700)
-        page.page.wait_for_function(f"window.epipolarState.views[{i}].z > 2.5")
+        page.page.wait_for_function(f"() => window.epipolarState.views[{i}].z > 2.5")
     last, ends, other, s = click_and_check(page, F, images, 0, result.matches.pts1[k])
     assert other["z"] > 2.5
     # Where the zoomed canvas shows the line: the foot of x2_k on it, drawn under the zoom transform.
