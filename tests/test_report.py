@@ -228,3 +228,11 @@ def test_cli_gate_and_bad_outputs(pair_files, tmp_path):
     assert proc.returncode == 2 and "--figures" in proc.stderr
     proc = run("analyze", folder / "a.png", folder / "b.png", "--report", tmp_path)
     assert proc.returncode == 2 and "--report" in proc.stderr
+
+
+def test_demo_writes_a_report_with_the_stereo_section(tmp_path):
+    proc = run("demo", "--output", tmp_path / "out")
+    assert proc.returncode == 0, proc.stderr
+    html = (tmp_path / "out" / "report.html").read_text()
+    assert 'class="banner reliable"' in html and 'id="stereo"' in html and 'id="figure-disparity"' in html
+    assert "Motorcycle im0 (left)" in html
