@@ -236,3 +236,11 @@ def test_demo_writes_a_report_with_the_stereo_section(tmp_path):
     html = (tmp_path / "out" / "report.html").read_text()
     assert 'class="banner reliable"' in html and 'id="stereo"' in html and 'id="figure-disparity"' in html
     assert "Motorcycle im0 (left)" in html
+
+
+def test_report_bad_options(analyzed):
+    result, pair = analyzed
+    with pytest.raises(InputError, match="explorer_width"):
+        build_report(result, pair.image1, pair.image2, explorer_width=0)
+    with pytest.raises(InputError, match="image1"):
+        build_report(result, "missing.png", pair.image2)

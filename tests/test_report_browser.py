@@ -333,3 +333,20 @@ def test_script_in_a_file_name_is_shown_as_text(browser, tmp_path, rendered_pair
         loaded.assert_clean()
     finally:
         loaded.close()
+
+
+def test_page_without_a_model_or_points_still_works(browser, tmp_path):
+    blank = np.full((120, 160, 3), 90, dtype=np.uint8)
+    result = epipolar.analyze(blank, blank)
+    path = write_report(tmp_path / "blank.html", result, blank, blank)
+    loaded = Page(browser, path)
+    try:
+        assert loaded.state("window.epipolarState.F") is None
+        info = loaded.canvas(0)
+        loaded.page.mouse.click(*to_client(info, np.array([40.0, 30.0])))
+        last = loaded.state("window.epipolarState.last")
+        assert last["line"] is None and last["nearest"] is None
+        assert loaded.page.locator("#view3d").count() == 0
+        loaded.assert_clean()
+    finally:
+        loaded.close()

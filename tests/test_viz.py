@@ -54,6 +54,13 @@ def test_draw_matches_shape_and_colours_at_the_points():
     assert tuple(out[5, 5]) == (GREY, GREY, GREY)
 
 
+def test_grey_images_give_colour_pictures():
+    pts = np.array([[5.0, 5.0]])
+    out = draw_matches(np.full((20, 30), GREY, np.uint8), grey(20, 30), pts, pts, max_width=None)
+    assert out.shape == (20, 60, 3) and tuple(out[5, 5]) == INLIER
+    assert draw_coverage(np.zeros((20, 30), np.uint8), pts).shape == (20, 30, 3)
+
+
 def test_draw_matches_downscales_the_picture_not_the_geometry():
     left, right = grey(400, 1000), grey(400, 1000)
     pts = np.array([[500.0, 200.0]])
