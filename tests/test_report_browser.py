@@ -242,50 +242,54 @@ def test_zoom_keeps_lines_correct(page, report):
     page.assert_clean()
 
 
-def canvas_pixels(page, i):
-    data = page.page.evaluate(
-        """(i) => { const c = document.getElementById('view' + (i + 1));
-            return Array.from(c.getContext('2d').getImageData(0, 0, c.width, c.height).data); }""",
-        i,
+def snapshot(page, canvas_id):
+    """The canvas as a lossless PNG data URI: equal strings, equal pixels."""
+    return page.page.evaluate("(id) => document.getElementById(id).toDataURL('image/png')", canvas_id)
+
+
+def count_pixels(page, canvas_id, rgb, tol, differ=False):
+    """Pixels of a canvas within ``tol`` of ``rgb`` (or, with ``differ``, farther than ``tol``).
+
+    Counted in the page: sending the pixels over would take seconds.
+    """
+    return page.page.evaluate(
+        """([id, rgb, tol, differ]) => { const c = document.getElementById(id);
+            const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data; let n = 0;
+            for (let k = 0; k < d.length; k += 4) {
+              const far = Math.max(Math.abs(d[k] - rgb[0]), Math.abs(d[k + 1] - rgb[1]),
+                                   Math.abs(d[k + 2] - rgb[2])) > tol;
+              if (far === differ) n++;
+            }
+            return n; }""",
+        [canvas_id, list(rgb), tol, differ],
     )
-    info = page.canvas(i)
-    return np.array(data, dtype=np.uint8).reshape(info["ch"], info["cw"], 4)[..., :3]
 
 
 def test_toggles(page):
-    before = canvas_pixels(page, 0)
-    green = np.array([60, 207, 78])  # the inlier dots' colour
-
-    def count_green(pixels):
-        return int(np.count_nonzero(np.abs(pixels.astype(int) - green).max(axis=2) < 25))
-
+    before = snapshot(page, "view1")
+    green = (60, 207, 78)  # the inlier dots' colour
+    dots = count_pixels(page, "view1", green, 25)
+    assert dots > 100
     page.page.uncheck("#show-inliers")
     assert page.state("window.epipolarState.show.inliers") is False
-    assert count_green(canvas_pixels(page, 0)) < 0.3 * count_green(before)
+    assert count_pixels(page, "view1", green, 25) < 0.3 * dots
     page.page.check("#show-inliers")
-    np.testing.assert_array_equal(canvas_pixels(page, 0), before)
+    assert snapshot(page, "view1") == before
     page.page.uncheck("#show-outliers")
-    assert not np.array_equal(canvas_pixels(page, 0), before)
+    assert snapshot(page, "view1") != before
     page.page.check("#show-outliers")
     page.page.check("#show-epilines")
-    with_lines = canvas_pixels(page, 0)
-    assert np.count_nonzero(np.any(with_lines != before, axis=2)) > 500
+    assert page.state("window.epipolarState.show.epilines") is True
+    assert snapshot(page, "view1") != before and snapshot(page, "view2") != before
     page.page.uncheck("#show-epilines")
-    np.testing.assert_array_equal(canvas_pixels(page, 0), before)
+    assert snapshot(page, "view1") == before
     page.assert_clean()
 
 
 def test_3d_view_renders_and_rotates(page):
-    def pixels():
-        data = page.page.evaluate(
-            """() => { const c = document.getElementById('view3d');
-                return Array.from(c.getContext('2d').getImageData(0, 0, c.width, c.height).data); }"""
-        )
-        return np.array(data, dtype=np.uint8).reshape(560, 1000, 4)[..., :3]
-
-    background = np.array([0x15, 0x17, 0x1A])
-    first = pixels()
-    assert np.count_nonzero(np.any(first != background, axis=2)) > 2000
+    background = (0x15, 0x17, 0x1A)
+    assert count_pixels(page, "view3d", background, 0, differ=True) > 2000  # not blank
+    first = snapshot(page, "view3d")
     page.page.locator("#view3d").scroll_into_view_if_needed()
     box = page.page.locator("#view3d").bounding_box()
     yaw = page.state("window.epipolarState.scene.view.yaw")
@@ -294,7 +298,11 @@ def test_3d_view_renders_and_rotates(page):
     page.page.mouse.move(box["x"] + 420, box["y"] + 240, steps=5)
     page.page.mouse.up()
     assert page.state("window.epipolarState.scene.view.yaw") != yaw
-    assert not np.array_equal(pixels(), first)
+    assert snapshot(page, "view3d") != first
+    distance = page.state("window.epipolarState.scene.view.dist")
+    page.page.mouse.move(box["x"] + 500, box["y"] + 280)
+    page.page.mouse.wheel(0, 300)
+    page.page.wait_for_function(f"() => window.epipolarState.scene.view.dist > {distance}")
     page.assert_clean()
 
 
