@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
@@ -214,6 +214,7 @@ def test_hostile_matrices_raise_input_error_only(bad):
 
 @settings(max_examples=60, deadline=None)
 @given(values=hnp.arrays(np.float64, (3, 3), elements=st.floats(-1e3, 1e3)))
+@example(values=np.array([[5e-324, 0.0, 1.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]))  # found by this test
 def test_random_finite_matrices_never_crash_the_distances(values):
     """Any finite F gives non-negative distances (inf allowed) without a NumPy floating-point error."""
     pts1 = np.random.default_rng(1).uniform(0, 640, size=(16, 2))

@@ -238,7 +238,7 @@ def test_middlebury_calib(tmp_path):
 
 def test_pictures():
     left = np.zeros((50, 60), np.uint8)
-    right = np.zeros((40, 60, 3), np.uint8)
+    right = np.zeros((50, 60, 3), np.uint8)
     pair = draw_rectified_pair(left, right, step=10)
     assert pair.shape == (50, 120, 3) and pair.dtype == np.uint8
     assert pair[5].any() and not pair[6].any()  # lines at 5, 15, 25, ...

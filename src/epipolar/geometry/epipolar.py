@@ -22,9 +22,16 @@ def _normalize_lines(lines: np.ndarray) -> np.ndarray:
 
 def _guarded_ratio(num: np.ndarray, den: np.ndarray) -> np.ndarray:
     # num / den with inf where only den is 0 and 0 where both are (the point lies on an undefined line).
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         ratio = num / den
     return np.where(den > 0, ratio, np.where(num > 0, np.inf, 0.0))
+
+
+def _unit_scale(F: np.ndarray) -> np.ndarray:
+    # The distances do not depend on the scale of F; dividing by the largest entry keeps products of
+    # tiny (subnormal) or huge entries from underflowing to 0 or overflowing.
+    largest = np.max(np.abs(F))
+    return F / largest if largest > 0 else F
 
 
 def epilines_in_image2(F: np.ndarray, pts1: np.ndarray) -> np.ndarray:
@@ -107,7 +114,7 @@ def symmetric_epipolar_distance(F: np.ndarray, pts1: np.ndarray, pts2: np.ndarra
     numpy.ndarray, shape (N,)
         Distances in px.
     """
-    F = check_matrix(F, "F")
+    F = _unit_scale(check_matrix(F, "F"))
     pts1, pts2 = check_point_pair(pts1, pts2)
     d2 = point_line_distance(pts2, to_homogeneous(pts1) @ F.T)
     d1 = point_line_distance(pts1, to_homogeneous(pts2) @ F)
@@ -143,7 +150,7 @@ def sampson_distance(F: np.ndarray, pts1: np.ndarray, pts2: np.ndarray) -> np.nd
     >>> sampson_distance(F, [[10.0, 5.0]], [[40.0, 7.0]]).round(6).tolist()
     [1.414214]
     """
-    F = check_matrix(F, "F")
+    F = _unit_scale(check_matrix(F, "F"))
     pts1, pts2 = check_point_pair(pts1, pts2)
     x1 = to_homogeneous(pts1)
     x2 = to_homogeneous(pts2)
