@@ -52,3 +52,21 @@ def test_analyze_json_is_identical_in_two_processes(tmp_path, motorcycle_files, 
         texts.append(json.dumps(strip_timings(json.loads(out.read_text())), sort_keys=True))
     assert texts[0] == texts[1]
     assert '"verdict"' in texts[0]
+
+
+def test_depth_outputs_are_identical_in_two_processes(tmp_path, motorcycle_files, motorcycle):
+    left, right, _ = motorcycle_files
+    K = motorcycle.camera_left.K
+    summaries, disparities = [], []
+    for run in range(2):
+        out = tmp_path / f"depth{run}"
+        done = run_cli(
+            "depth", str(left), str(right), "--rectified", "--focal", str(K[0, 0]), "--baseline", "0.193",
+            "--doffs", str(motorcycle.camera_right.K[0, 2] - K[0, 2]), "-o", str(out), "-q",
+        )  # fmt: skip
+        assert done.returncode == 0, done.stderr
+        summary = json.loads((out / "summary.json").read_text())
+        summaries.append(json.dumps(strip_timings(summary), sort_keys=True))
+        disparities.append((out / "disparity.pfm").read_bytes())
+    assert summaries[0] == summaries[1]
+    assert disparities[0] == disparities[1]

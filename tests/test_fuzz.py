@@ -6,8 +6,8 @@ import pytest
 
 from epipolar.bench import fuzz
 
-#: Cases per CI run: every mutation of every input kind several times, in about 15 s.
-CI_CASES = 300
+#: Cases per CI run: every mutation of every command's inputs several times, in about 25 s.
+CI_CASES = 450
 
 
 @pytest.mark.parametrize(

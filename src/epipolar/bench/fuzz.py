@@ -108,6 +108,45 @@ def write_seed_inputs(folder: Path) -> dict[str, Path]:
     )
     for name in ("camera.yaml", "camera.json", "camera_info.yaml"):
         out[name] = folder / name
+    out.update(_write_stereo_seeds(folder, image1))
+    out.update(_write_chessboard_seeds(folder))
+    return out
+
+
+def _write_stereo_seeds(folder: Path, image: np.ndarray) -> dict[str, Path]:
+    """A rectified pair (the right view is the left shifted by 12 px) and its Middlebury calib.txt."""
+    left = image
+    right = np.ascontiguousarray(np.roll(image, -12, axis=1))
+    cv2.imwrite(str(folder / "left.png"), left)
+    cv2.imwrite(str(folder / "right.png"), right)
+    (folder / "calib.txt").write_text(
+        "cam0=[420 0 199.5; 0 420 149.5; 0 0 1]\ncam1=[420 0 199.5; 0 420 149.5; 0 0 1]\n"
+        "doffs=0\nbaseline=100\nwidth=400\nheight=300\nndisp=32\nisint=0\nvmin=8\nvmax=16\n"
+    )
+    return {name: folder / name for name in ("left.png", "right.png", "calib.txt")}
+
+
+def _write_chessboard_seeds(folder: Path) -> dict[str, Path]:
+    """Four views of a 10x7-square chessboard (9x6 inner corners) under different homographies."""
+    square = 24
+    board = np.kron(
+        (np.indices((7, 10)).sum(axis=0) % 2).astype(np.uint8), np.ones((square, square), np.uint8)
+    )
+    board = cv2.copyMakeBorder(board * 255, square, square, square, square, cv2.BORDER_CONSTANT, value=255)
+    h, w = board.shape
+    corners = np.float32([[0, 0], [w, 0], [w, h], [0, h]])
+    views = {
+        "board0.png": [[60, 40], [340, 55], [330, 260], [70, 250]],
+        "board1.png": [[40, 70], [300, 30], [350, 240], [50, 270]],
+        "board2.png": [[90, 30], [360, 80], [310, 280], [40, 230]],
+        "board3.png": [[50, 50], [330, 40], [360, 250], [80, 270]],
+    }
+    out = {}
+    for name, quad in views.items():
+        H = cv2.getPerspectiveTransform(corners, np.float32(quad))
+        view = cv2.warpPerspective(board, H, (400, 300), flags=cv2.INTER_AREA, borderValue=128)
+        cv2.imwrite(str(folder / name), view)
+        out[name] = folder / name
     return out
 
 
@@ -251,9 +290,65 @@ def _structural_case(seeds, folder, index, rng, image1, image2, calibration) -> 
     return f"structural:{kind}", args
 
 
+def _broken_copy(source: Path, folder: Path, index: int, label: str, rng: np.random.Generator, text: bool):
+    """Write a mutated copy of ``source``; returns (path, mutation name)."""
+    mutations = TEXT_MUTATIONS if text else BINARY_MUTATIONS
+    name = str(rng.choice(sorted(mutations)))
+    broken = folder / f"case{index:05d}_{label}{source.suffix}"
+    broken.write_bytes(mutations[name](source.read_bytes(), rng))
+    return broken, name
+
+
+def _depth_case(seeds: dict[str, Path], folder: Path, index: int, rng: np.random.Generator) -> Case:
+    """``epipolar depth LEFT RIGHT --rectified (--calib calib.txt | --focal F --baseline B) -o DIR``."""
+    paths = {"left": seeds["left.png"], "right": seeds["right.png"], "calib": seeds["calib.txt"]}
+    target = str(rng.choice(["left", "right", "calib", "swap", "unrectified", "numbers"]))
+    out = folder / f"case{index:05d}_depth"
+    if target in paths:
+        paths[target], name = _broken_copy(paths[target], folder, index, target, rng, text=target == "calib")
+        mutation = f"{target}:{name}"
+    elif target == "swap":
+        paths["left"], paths["calib"] = paths["calib"], paths["left"]
+        mutation = "structural:swap_image_calib"
+    elif target == "unrectified":
+        paths["left"], paths["right"] = seeds["image1.png"], seeds["image2.png"]
+        mutation = "structural:unrectified"
+    else:
+        focal = str(rng.choice(["0", "-420", "nan", "inf", "1e308", "abc", "420"]))
+        baseline = str(rng.choice(["0", "-1", "nan", "1e-300", "0.1"]))
+        args = ("depth", str(paths["left"]), str(paths["right"]), "--rectified", "--focal", focal)
+        return Case("depth", "options:focal_baseline", (*args, "--baseline", baseline, "-o", str(out), "-q"))
+    args = ("depth", str(paths["left"]), str(paths["right"]), "--rectified", "--calib", str(paths["calib"]))
+    return Case("depth", mutation, (*args, "-o", str(out), "-q"))
+
+
+def _calibrate_case(seeds: dict[str, Path], folder: Path, index: int, rng: np.random.Generator) -> Case:
+    """``epipolar calibrate --board 9x6 --square S --left 'DIR/*.png' -o rig.yaml`` with one view broken."""
+    views = folder / f"case{index:05d}_views"
+    views.mkdir()
+    boards = [seeds[f"board{k}.png"] for k in range(4)]
+    broken_at = int(rng.integers(0, 4))
+    mutation = "structural:board_size"
+    board = "9x6"
+    for k, source in enumerate(boards):
+        target = views / source.name
+        if k == broken_at and rng.random() < 0.8:
+            broken, mutation = _broken_copy(source, folder, index, "board", rng, text=False)
+            broken.replace(target)
+        else:
+            target.write_bytes(source.read_bytes())
+    if mutation == "structural:board_size":
+        board = str(rng.choice(["9x6", "9x6", "6x9", "7x7", "0x0", "9", "axb", "100x100"]))
+    square = str(rng.choice(["0.025", "0.025", "0", "-1", "nan"]))
+    args = ("calibrate", "--board", board, "--square", square, "--left", str(views / "*.png"))
+    return Case("calibrate", mutation, (*args, "-o", str(views / "rig.yaml"), "-q"))
+
+
 #: Case builders per command; other commands add theirs here.
 CASE_BUILDERS: dict[str, Callable[[dict[str, Path], Path, int, np.random.Generator], Case]] = {
     "analyze": _analyze_case,
+    "calibrate": _calibrate_case,
+    "depth": _depth_case,
 }
 
 

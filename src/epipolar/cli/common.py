@@ -14,17 +14,47 @@ import os
 import sys
 from enum import Enum
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 from rich.console import Console
+from typer.core import TyperGroup
 
 from epipolar.backends import BACKENDS
 from epipolar.config import PRESETS
 from epipolar.errors import EpipolarError, InputError, OptionError
 from epipolar.features import DETECTORS
 
+
+class _OneLineUsageErrors(TyperGroup):
+    """Usage errors (unknown option, a value that is not a number, a missing argument) as one line.
+
+    Typer draws them as a multi-line box; DESIGN.md promises one line on stderr and exit code 2 for
+    every failure, so a pipeline's log stays greppable.
+    """
+
+    def main(self, *args: Any, standalone_mode: bool = True, **kwargs: Any) -> Any:
+        if not standalone_mode:
+            return super().main(*args, standalone_mode=False, **kwargs)
+        try:
+            code = super().main(*args, standalone_mode=False, **kwargs)
+        except typer.Abort:
+            stderr.print("[red]error:[/red] aborted", highlight=False)
+            sys.exit(EXIT_INPUT)
+        except typer.TyperException as exc:  # typer's own click: UsageError, BadParameter, ...
+            command = getattr(getattr(exc, "ctx", None), "command_path", None) or "epipolar"
+            message = " ".join(exc.format_message().split())
+            if not message:  # no arguments at all: the help was printed, nothing else to say
+                sys.exit(getattr(exc, "exit_code", EXIT_INPUT))
+            stderr.print(
+                f"[red]error:[/red] {message} (see '{command} --help')", highlight=False, soft_wrap=True
+            )
+            sys.exit(getattr(exc, "exit_code", EXIT_INPUT))
+        sys.exit(code if isinstance(code, int) else EXIT_RELIABLE)
+
+
 app = typer.Typer(
+    cls=_OneLineUsageErrors,
     add_completion=False,
     no_args_is_help=True,
     pretty_exceptions_enable=False,
