@@ -295,3 +295,16 @@ def test_output_folder_checked_first(rectified_files, tmp_path):
     a_file.write_text("x")
     result = invoke("rectify", folder / "left.png", folder / "right.png", "-o", a_file)
     assert result.exit_code == 2 and "expected a folder" in result.output
+
+
+def test_depth_report_has_the_stereo_section(rectified_files, tmp_path):
+    folder, _ = rectified_files
+    out = tmp_path / "out"
+    result = invoke("depth", folder / "left.png", folder / "right.png", "--rectified",
+                    "--focal", 500, "--baseline", 0.1, "-o", out, "--report", "-q")  # fmt: skip
+    assert result.exit_code == 0, result.output
+    html = (out / "report.html").read_text()
+    assert "Rectified pair" in html and "Disparity" in html and "searched over" in html
+    assert "left.png" in html  # the images are named by their files, not as arrays
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["timings"]["report_s"] > 0

@@ -251,6 +251,9 @@ def depth(
     z_max: Annotated[
         float | None, typer.Option(help="Drop points farther than this (unit of depth).")
     ] = None,
+    report: Annotated[
+        bool, typer.Option(help="Also write report.html: verdict, rectified pair, disparity, 3D view.")
+    ] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No summary.")] = False,
 ) -> None:
     """Dense disparity, depth and a coloured point cloud of a stereo pair."""
@@ -397,6 +400,13 @@ def depth(
         if rig is not None:
             write_image(folder / "left_rectified.png", image_left)
         timings["write_s"] = time.perf_counter() - start
+        if report:
+            start = time.perf_counter()
+            names = (str(left), str(right))
+            _write_depth_report(
+                folder / "report.html", (image_left, image_right), names, disparity, geometry, summary
+            )
+            timings["report_s"] = time.perf_counter() - start
         timings["total_s"] = time.perf_counter() - start_all
         summary["timings"] = timings
         write_json_file(folder / "summary.json", summary)
@@ -410,3 +420,26 @@ def depth(
         for reason in check.reasons:
             stderr.print(f"[yellow]warning:[/yellow] {reason}", highlight=False)
     raise typer.Exit(EXIT_GATE if not check.ok else EXIT_RELIABLE)
+
+
+def _write_depth_report(path: Path, pair, names, disparity, geometry, summary: dict) -> None:
+    """The HTML report of ``depth``: the rectified pair analyzed as two views, plus disparity."""
+    left, right = pair
+    from epipolar.camera import Camera
+    from epipolar.report.html import write_stereo_report
+
+    cameras = None
+    if geometry is not None:
+        height, width = left.shape[:2]
+        f, cx, cy = geometry.focal, geometry.cx, geometry.cy
+        cameras = (
+            Camera.from_intrinsics(f, f, cx, cy, image_size=(width, height), name="left (rectified)"),
+            Camera.from_intrinsics(f, f, cx + geometry.doffs, cy, image_size=(width, height), name="right"),
+        )
+    r = summary["disparity_range"]
+    note = (
+        f"Disparity searched over {r['min_disparity']}..{r['max_disparity']} px ({r['source']}); "
+        f"density {100 * summary['density']:.1f} % after hole filling, "
+        f"{100 * summary['measured_density']:.1f} % measured."
+    )
+    write_stereo_report(path, left, right, disparity, cameras=cameras, names=names, note=note)

@@ -292,3 +292,32 @@ def write_report(path: str | Path, result: TwoViewResult, image1: Any, image2: A
     except OSError as exc:
         raise InputError(f"--report: cannot write {path}: {exc.strerror or exc}") from None
     return path
+
+
+def write_stereo_report(
+    path: str | Path,
+    left: np.ndarray,
+    right: np.ndarray,
+    disparity: np.ndarray,
+    *,
+    cameras: tuple[Any, Any] | None = None,
+    names: tuple[str, str] | None = None,
+    note: str | None = None,
+) -> Path:
+    """Report of a rectified stereo pair: its two-view geometry and verdict, plus the stereo section.
+
+    Args:
+        left, right: the rectified pair (BGR / grey uint8), the images the disparity belongs to.
+        disparity: (H, W) float32 px of the left view, NaN where invalid.
+        cameras: (left, right) ``Camera`` of the rectified pair when the calibration is known, so the
+            report checks the calibrated geometry (E, pose, parallax); None for F only.
+        names: how to call the images in the page.
+        note: one sentence shown above the stereo pictures (range used, density ...).
+    """
+    from epipolar.twoview import analyze
+
+    camera_left, camera_right = cameras if cameras is not None else (None, None)
+    result = analyze(left, right, camera_left, camera_right)
+    return write_report(
+        path, result, left, right, rectified=(left, right), disparity=disparity, names=names, stereo_note=note
+    )
