@@ -16,10 +16,13 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
+from epipolar.bench.stereo import disparity_metrics
 from epipolar.camera import Camera
 from epipolar.geometry import rotation_error_deg, translation_error_deg
+from epipolar.io.pfm import write_pfm
 from epipolar.report import write_report
 from epipolar.results import TwoViewResult
+from epipolar.stereo.disparity import compute_disparity
 from epipolar.summary import print_summary
 from epipolar.twoview import analyze
 
@@ -102,6 +105,15 @@ def check_against_truth(result: TwoViewResult, pair: MotorcyclePair) -> list[tup
     return checks
 
 
+def check_disparity(disparity: np.ndarray, pair: MotorcyclePair) -> list[tuple[str, float, float, bool]]:
+    """Dense-disparity checks against the ground truth: bad-2.0 (holes count as bad) and EPE."""
+    metrics = disparity_metrics(disparity, pair.disparity)
+    return [
+        ("dense disparity bad-2.0 vs GT (%)", metrics["bad"], 15.0, metrics["bad"] < 15.0),
+        ("dense disparity end-point error vs GT (px)", metrics["epe"], 2.0, metrics["epe"] < 2.0),
+    ]
+
+
 def run_demo(output: Path, console: Console) -> bool:
     """Analyze the pair, print the summary and the checks against ground truth, write JSON.
 
@@ -116,6 +128,8 @@ def run_demo(output: Path, console: Console) -> bool:
     result = analyze(pair.left, pair.right, pair.camera_left, pair.camera_right)
     print_summary(result, console)
     checks = check_against_truth(result, pair)
+    dense = compute_disparity(pair.left, pair.right)
+    checks.extend(check_disparity(dense.disparity, pair))
     table = Table(title="checked against the known answer")
     for column in ("check", "measured", "bound", "result"):
         table.add_column(column)
@@ -138,12 +152,17 @@ def run_demo(output: Path, console: Console) -> bool:
         pair.right,
         names=("Motorcycle im0 (left)", "Motorcycle im1 (right)"),
         rectified=(pair.left, pair.right),
-        disparity=pair.disparity,
-        stereo_note="The pair is rectified as shipped; the disparity is Middlebury's ground truth.",
+        disparity=dense.disparity,
+        stereo_note=(
+            f"The pair is rectified as shipped. Dense disparity (SGBM) searched over "
+            f"{dense.min_disparity}..{dense.min_disparity + dense.num_disparities - 1} px "
+            f"({dense.range_source}); checked against Middlebury's ground truth in the table above."
+        ),
     )
+    write_pfm(output / "disparity.pfm", dense.disparity)
     ok = all(passed for *_, passed in checks)
     console.print(
-        f"wrote {output / 'result.json'} and {output / 'report.html'}; "
+        f"wrote {output / 'result.json'}, {output / 'disparity.pfm'} and {output / 'report.html'}; "
         + ("[green]all checks passed[/green]" if ok else "[red]some checks failed[/red]")
     )
     return ok
