@@ -49,8 +49,9 @@ def _real(
 
 @dataclass(frozen=True)
 class DiagnosisOptions:
-    """Thresholds of the diagnosis checks (see docs/conventions.md and diagnose.py for their origin)."""
+    """Thresholds of the diagnosis checks; docs/diagnosis.md lists each check, its default and source."""
 
+    # --- evidence ---
     #: Fewer matches than this make any model impossible (the 8-point minimum).
     min_matches: int = 8
     #: Fewer inliers than this are no evidence at all: F has 7 degrees of freedom and fits a handful of
@@ -58,29 +59,114 @@ class DiagnosisOptions:
     min_inliers: int = 15
     #: Fewer inliers than this make the geometry flaky (a weak verdict).
     weak_inliers: int = 50
-    #: Inlier ratio under this is a fail, under ``weak_inlier_ratio`` a warning.
+    #: Inlier ratio under this is a fail (no overlap), under ``weak_inlier_ratio`` a warning
+    #: (COLMAP's RANSAC ``min_inlier_ratio = 0.25``).
     min_inlier_ratio: float = 0.15
-    weak_inlier_ratio: float = 0.35
-    #: Median Sampson distance of inliers above this share of the threshold suggests a wrong
-    #: threshold or model (for well-fitting inliers under Gaussian noise it sits near 0.3-0.4).
-    max_median_residual_share: float = 0.7
-    #: Share of triangulated inliers in front of both cameras (cheirality).
-    min_in_front_share: float = 0.9
-    #: Median triangulation angle in degrees under which the translation direction is unreliable.
-    min_median_triangulation_angle_deg: float = 1.0
+    weak_inlier_ratio: float = 0.25
+    # --- fit quality ---
+    #: Median / 90th-percentile Sampson distance of inliers above these shares of the threshold mean the
+    #: residuals pile up at the threshold. Gaussian noise at the level the threshold assumes
+    #: (threshold = 1.96 sigma) gives 0.32 / 0.74; noise as large as the threshold 0.44 / 0.87; a
+    #: flat distribution 0.5 / 0.9.
+    max_median_residual_share: float = 0.45
+    max_p90_residual_share: float = 0.9
+    # --- spatial support ---
+    #: Grid (cells per side) for the inlier occupancy, and the minimum share of occupied cells.
+    coverage_grid: int = 8
+    min_grid_coverage: float = 0.1
+    #: Convex hull of the inliers under this share of the image area: clustered inliers.
+    min_hull_area_share: float = 0.03
+    # --- model competition ---
     #: H inliers / F inliers above this means a homography explains the matches
-    #: (COLMAP's ``max_H_inlier_ratio = 0.8``).
+    #: (COLMAP's ``max_H_inlier_ratio = 0.8``) ...
     max_h_inlier_ratio: float = 0.8
+    #: ... unless at least this share of the primary inliers lies more than ``off_plane_factor`` H
+    #: thresholds off H: the parallax of a plane-plus-parallax scene (Irani & Anandan 1998). Measured on
+    #: the shared pairs: planar scenes 0.7-2.9 %, the 3D scenes 4-48 % (docs/benchmarks.md).
+    max_off_plane_share: float = 0.035
+    off_plane_factor: float = 3.0
+    #: ORB-SLAM's score ratio ``S_H / (S_H + S_F)`` is reported (its 0.40-0.45 bound assumes its own
+    #: two-image transfer scores, so it is a metric here, not a gate).
+    #: ``s1 / s3 - 1`` of ``K2^-1 H K1`` under this means a rotation-only camera (about the parallax
+    #: in radians, so 0.035 is two degrees).
+    max_rotation_homography_deviation: float = 0.035
+    # --- motion ---
     #: Median displacement of matches under this (px) means the two images are the same view.
     min_median_flow_px: float = 0.5
+    #: Matches moving less than this (px) are stationary (COLMAP's ``stationary_matches_max_error = 4``).
+    stationary_max_px: float = 4.0
+    #: Border band (share of each side) and stationary share of its matches that make a watermark
+    #: (COLMAP's ``watermark_border_size = 0.1``, ``watermark_min_inlier_ratio = 0.7``).
+    watermark_border: float = 0.1
+    watermark_min_share: float = 0.7
+    # --- parallax and pose ---
+    #: Share of triangulated inliers in front of both cameras (cheirality).
+    min_in_front_share: float = 0.9
+    #: The 50th-largest triangulation angle must reach this (deg); ORB-SLAM's ``minParallax = 1.0``.
+    min_parallax_deg: float = 1.0
+    #: First-order standard deviation of the translation direction above this (deg) is a warning.
+    max_translation_std_deg: float = 1.0
+    # --- calibration ---
+    #: E inliers / F inliers under this, less two binomial standard deviations for the F-inlier
+    #: count: K does not fit (COLMAP's ``min_E_F_inlier_ratio = 0.95``).
+    min_e_f_inlier_ratio: float = 0.95
+    #: Focal length implied by F (Bougnoux) more than this share off K's.
+    max_focal_error: float = 0.5
+    #: ... and ``K2^T F K1`` further from an essential matrix than this ratio of its two largest
+    #: singular values (1 for a perfect E).
+    min_essential_sv_ratio: float = 0.6
+    #: Rank correlation of inlier residual with radius above this: uncorrected distortion.
+    max_radial_correlation: float = 0.3
+    #: Points spread (median absolute deviation) under this look normalized, not pixels.
+    min_point_spread_px: float = 5.0
+    #: A threshold under this share of the points' spread looks normalized too.
+    min_threshold_share: float = 1e-4
+    # --- matching ---
+    #: Share of matches sharing their image-2 keypoint above this: repeated texture.
+    max_many_to_one_share: float = 0.5
+    #: Fit a second F on the outliers; it is a second motion when it keeps at least ``weak_inliers``
+    #: and this share of the primary inliers.
+    second_model: bool = True
+    min_second_model_share: float = 0.5
+    #: Only matches more than this many thresholds off the primary model feed the second fit.
+    second_model_factor: float = 4.0
+    # --- prior ---
+    #: Angle (deg) between the pose and an expected one above which they disagree.
+    max_prior_error_deg: float = 5.0
+    #: Run the checks beyond the foundation's basic ones (coverage, scores, calibration, pose
+    #: uncertainty, second motion, prior); False is the cheap gate (and the timing baseline).
+    extra_checks: bool = True
 
     def __post_init__(self) -> None:
-        shares = ("min_inlier_ratio", "weak_inlier_ratio", "max_h_inlier_ratio", "min_in_front_share")
+        shares = (
+            "min_inlier_ratio",
+            "weak_inlier_ratio",
+            "max_h_inlier_ratio",
+            "min_in_front_share",
+            "max_off_plane_share",
+            "min_grid_coverage",
+            "min_hull_area_share",
+            "watermark_min_share",
+            "min_e_f_inlier_ratio",
+            "min_essential_sv_ratio",
+            "max_many_to_one_share",
+            "min_second_model_share",
+            "min_threshold_share",
+        )
         for f in fields(self):
-            if f.type in ("int", int):
-                _integer(self, f.name, minimum=0)
+            if f.type in ("bool", bool):
+                value = getattr(self, f.name)
+                if not isinstance(value, (bool, np.bool_)):
+                    raise OptionError(f"{f.name}: expected True or False, got {value!r}")
+                object.__setattr__(self, f.name, bool(value))
+            elif f.type in ("int", int):
+                _integer(self, f.name, minimum=1 if f.name == "coverage_grid" else 0)
             elif f.name in shares:
                 _real(self, f.name, 0.0, 1.0, True, True, "a share in [0, 1]")
+            elif f.name == "watermark_border":
+                _real(self, f.name, 0.0, 0.5, True, False, "a share in [0, 0.5)")
+            elif f.name == "max_radial_correlation":
+                _real(self, f.name, -1.0, 1.0, True, True, "a correlation in [-1, 1]")
             else:
                 _real(self, f.name, 0.0, math.inf, True, False, "a number >= 0")
 

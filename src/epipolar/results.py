@@ -232,8 +232,9 @@ class Reason:
         value: the measured value (None when the check was skipped).
         threshold: the value it was compared with (None when not applicable).
         passed: True, False, or None when the check was skipped (e.g. it needs K).
-        message: one sentence a person can act on.
-        severity: "fail" (makes the result unreliable) or "warn" (makes it weak) when not passed.
+        message: one sentence a person can act on (for a skipped check: why it was skipped).
+        severity: when not passed: "fail" (makes the result unreliable), "warn" (makes it weak) or
+            "info" (worth knowing, no effect on the verdict).
     """
 
     check: str
@@ -243,10 +244,16 @@ class Reason:
     message: str
     severity: str = "fail"
 
+    @property
+    def status(self) -> str:
+        """ "passed", "failed" or "skipped" (a skipped check neither passed nor failed)."""
+        return {True: "passed", False: "failed", None: "skipped"}[self.passed]
+
     def to_dict(self) -> dict[str, Any]:
         return jsonify(
             {
                 "check": self.check,
+                "status": self.status,
                 "value": self.value,
                 "threshold": self.threshold,
                 "passed": self.passed,
@@ -278,6 +285,14 @@ class Diagnosis:
     @property
     def failed(self) -> tuple[Reason, ...]:
         return tuple(r for r in self.reasons if r.passed is False)
+
+    @property
+    def skipped(self) -> tuple[Reason, ...]:
+        return tuple(r for r in self.reasons if r.passed is None)
+
+    def reason(self, check: str) -> Reason | None:
+        """The reason of one check by name (None when it did not run)."""
+        return next((r for r in self.reasons if r.check == check), None)
 
     def to_dict(self) -> dict[str, Any]:
         return jsonify(

@@ -38,6 +38,8 @@ def render(result: TwoViewResult) -> Group:
         mark, style = _MARK[reason.passed]
         if reason.passed is False and reason.severity == "warn":
             mark, style = "WARN", "yellow"
+        elif reason.passed is False and reason.severity == "info":
+            mark, style = "note", "cyan"
         checks.add_row(
             reason.check, Text(mark, style=style), _fmt(reason.value), _fmt(reason.threshold), reason.message
         )

@@ -39,6 +39,7 @@ def analyze(
     camera2: Camera | np.ndarray | None = None,
     *,
     matches: Matches | tuple[np.ndarray, np.ndarray] | None = None,
+    expected_pose: tuple[np.ndarray, np.ndarray] | None = None,
     options: AnalyzeOptions | None = None,
     preset: str | None = None,
     **overrides: Any,
@@ -51,6 +52,8 @@ def analyze(
         camera2: intrinsics of image 2; defaults to ``camera1`` (one camera moved).
         matches: skip detection and use these correspondences (a ``Matches`` or ``(pts1, pts2)``,
             (N, 2) pixels of the input images).
+        expected_pose: prior ``cam2_from_cam1`` ``(R (3, 3), t (3,))``, e.g. a calibrated rig's; the
+            diagnosis then checks the estimate against it (swapped images, wrong calibration or pairing).
         options, preset: base options (an ``AnalyzeOptions`` or a preset name from ``config.PRESETS``).
         **overrides: any field of ``AnalyzeOptions`` or ``DiagnosisOptions`` (e.g. ``features="sift"``,
             ``threshold_px=2.0``, ``min_inlier_ratio=0.2``); unknown names raise ``OptionError``.
@@ -85,7 +88,18 @@ def analyze(
     timings["pose"] = time.perf_counter() - tic
 
     tic = time.perf_counter()
-    diagnosis = diagnose(found, models, pose, calibrated=cam1 is not None, options=opts.diagnosis)
+    diagnosis = diagnose(
+        found,
+        models,
+        pose,
+        calibrated=cam1 is not None,
+        options=opts.diagnosis,
+        camera1=cam1,
+        camera2=cam2,
+        size1=image_size(img1),
+        size2=image_size(img2),
+        expected_pose=expected_pose,
+    )
     timings["diagnosis"] = time.perf_counter() - tic
     timings["total"] = time.perf_counter() - start
 

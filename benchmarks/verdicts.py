@@ -1,0 +1,320 @@
+"""Diagnosis verdicts and configuration labels on real pairs with known answers, beside COLMAP's.
+
+Sets (from ../shared/data, see its README):
+- pose sets with GT pose: Strecha fountain-P11 gaps 1-4 (34), KITTI sequence 1 (39), ScanNet sample (15);
+  per pair: pose error = max(rotation, translation direction) deg (failure = 180), our verdict and
+  label, COLMAP's label on the same matches. Precision of ``reliable``: share of reliable pairs with
+  error < 5 deg; recall: share of pairs with error < 2 deg called reliable.
+- planar sets (homogr 5, graf1/graf3, box/box_in_scene): share labelled planar or planar_or_panoramic;
+- Blender Suzanne (pure rotation, K known): panoramic; the identical PhotoTourism pair: degenerate;
+- kusvod2 (5 non-planar pairs): share NOT labelled planar / planar_or_panoramic / panoramic.
+
+"Right" per pair: pose sets: (called reliable) == (error < 5 deg), for COLMAP (label CALIBRATED) with
+its own pose; label sets: the expected label. COLMAP runs ``pycolmap.estimate_two_view_geometry`` with
+its defaults (4 px RANSAC threshold, its own checks) on exactly our matches, with a prior focal length
+when K is known.
+
+Features and matches are cached under benchmarks/.cache/verdicts (git-ignored), so reruns only redo
+estimation and diagnosis. The diagnosis cost is measured in the same run: time of the H fit and of
+``diagnose`` (every check, including the second-motion fit) against the rest of ``analyze``
+(detection and matching from the cached first run, F / E fits, pose).
+
+    .venv/bin/python benchmarks/verdicts.py [--data ../shared/data] [--features orb] [--sets ...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from epipolar import analyze
+from epipolar.bench.datasets import kitti_pairs, scannet_pairs, strecha_pairs
+from epipolar.camera import Camera
+from epipolar.geometry import pose_error_deg
+from epipolar.io.images import read_image_size
+from epipolar.results import Matches, jsonify
+
+ROOT = Path(__file__).resolve().parents[1]
+DEFAULT_DATA = ROOT.parent / "shared" / "data"
+CACHE = ROOT / "benchmarks" / ".cache" / "verdicts"
+POSE_SETS = ("fountain", "kitti1", "scannet")
+LABEL_SETS = ("homogr", "graf_box", "suzanne", "identical", "kusvod2")
+PLANAR = {"planar", "planar_or_panoramic"}
+
+
+@dataclass(frozen=True)
+class Case:
+    set: str
+    name: str
+    image1: Path
+    image2: Path
+    camera1: Camera | None = None
+    camera2: Camera | None = None
+    R: np.ndarray | None = None
+    t: np.ndarray | None = None
+    expect: str | None = None  # label sets: "planar", "panoramic", "degenerate", "not_planar"
+
+
+def _uncalibrated(set_name: str, pairs: list[tuple[str, Path, Path]], expect: str) -> list[Case]:
+    return [Case(set_name, name, a, b, expect=expect) for name, a, b in pairs]
+
+
+def load_cases(data: Path, sets: list[str]) -> list[Case]:
+    cases: list[Case] = []
+    pose_loaders = {
+        "fountain": lambda: strecha_pairs(data / "pose" / "strecha_fountain-P11"),
+        "kitti1": lambda: kitti_pairs(data / "pose" / "kitti_odometry_seq1"),
+        "scannet": lambda: scannet_pairs(data / "pose" / "superglue_scannet_sample"),
+    }
+    for name in sets:
+        if name in pose_loaders:
+            cases += [
+                Case(name, p.name, p.image1, p.image2, p.camera1, p.camera2, p.R, p.t)
+                for p in pose_loaders[name]()
+            ]
+        elif name == "homogr":
+            folder = data / "homography" / "homogr"
+            stems = sorted(p.stem[:-1] for p in folder.glob("*A.*"))
+            pairs = [(s, *(next(folder.glob(f"{s}{side}.*")) for side in "AB")) for s in stems]
+            cases += _uncalibrated(name, pairs, "planar")
+        elif name == "graf_box":
+            folder = data / "homography" / "opencv_planar_homography"
+            pairs = [
+                ("graf1-graf3", folder / "graf1.png", folder / "graf3.png"),
+                ("box-box_in_scene", folder / "box.png", folder / "box_in_scene.png"),
+            ]
+            cases += _uncalibrated(name, pairs, "planar")
+        elif name == "kusvod2":
+            folder = data / "fundamental" / "kusvod2"
+            stems = sorted(p.stem[:-1] for p in folder.glob("*A.png"))
+            pairs = [(s, folder / f"{s}A.png", folder / f"{s}B.png") for s in stems]
+            cases += _uncalibrated(name, pairs, "not_planar")
+        elif name == "suzanne":
+            folder = data / "misc" / "opencv_two_view_misc"
+            gt = folder / "blender_suzanne_gt_from_opencv_tutorial.txt"
+            rows = [line for line in gt.read_text().splitlines() if line.strip() and not line.startswith("#")]
+            K = np.array([float(v) for v in rows[0].split()]).reshape(3, 3)
+            image1, image2 = folder / "Blender_Suzanne1.jpg", folder / "Blender_Suzanne2.jpg"
+            camera = Camera(K=K, image_size=read_image_size(image1), name="blender")
+            cases.append(Case(name, "Suzanne1-Suzanne2", image1, image2, camera, camera, expect="panoramic"))
+        elif name == "identical":
+            folder = data / "pose" / "superglue_phototourism_sample"
+            rows = [line.split()[:2] for line in (folder / "pairs_no_gt.txt").read_text().splitlines()]
+            same = [r for r in rows if r and r[0] == r[1]][0]
+            image = folder / "images" / same[0]
+            cases.append(Case(name, same[0], image, image, expect="degenerate"))
+    return cases
+
+
+def cached_matches(case: Case, features: str) -> tuple[Matches, float]:
+    """The pair's matches (and detection + matching seconds) from the cache, computing them once."""
+    safe = case.name.replace(" ", "__").replace("/", "_")
+    path = CACHE / features / case.set / f"{safe}.npz"
+    if path.exists():
+        z = np.load(path, allow_pickle=False)
+        counts = dict(zip(z["count_keys"].tolist(), z["count_values"].tolist(), strict=True))
+        found = Matches(
+            z["pts1"],
+            z["pts2"],
+            z["indices"],
+            z["distances"],
+            z["ratios"],
+            str(z["detector"]),
+            str(z["matcher"]),
+            counts,
+        )
+        return found, float(z["seconds"])
+    result = analyze(case.image1, case.image2, case.camera1, case.camera2, features=features)
+    m = result.matches
+    seconds = result.timings["detection"] + result.timings["matching"]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    np.savez(
+        path,
+        pts1=m.pts1,
+        pts2=m.pts2,
+        indices=m.indices,
+        distances=m.distances,
+        ratios=m.ratios,
+        detector=m.detector,
+        matcher=m.matcher,
+        count_keys=np.array(list(m.counts), dtype=str),
+        count_values=np.array(list(m.counts.values()), dtype=np.int64),
+        seconds=seconds,
+    )
+    return m, seconds
+
+
+def colmap_label(case: Case, found: Matches) -> tuple[str, float | None]:
+    """COLMAP's configuration on our matches, and its pose error when it returned a pose."""
+    import pycolmap
+
+    def camera(cam: Camera | None, image: Path) -> pycolmap.Camera:
+        if cam is None:
+            width, height = read_image_size(image)
+            focal = 1.2 * max(width, height)  # COLMAP's default focal guess without a prior
+            return pycolmap.Camera(
+                model="SIMPLE_PINHOLE", width=width, height=height, params=[focal, width / 2, height / 2]
+            )
+        K = np.asarray(cam.K)
+        out = pycolmap.Camera(
+            model="PINHOLE",
+            width=cam.image_size[0],
+            height=cam.image_size[1],
+            params=[K[0, 0], K[1, 1], K[0, 2], K[1, 2]],
+        )
+        out.has_prior_focal_length = True
+        return out
+
+    options = pycolmap.TwoViewGeometryOptions()
+    options.compute_relative_pose = True
+    options.ransac.random_seed = 0
+    n = len(found)
+    pairs = np.stack([np.arange(n), np.arange(n)], axis=1).astype(np.uint32)
+    geometry = pycolmap.estimate_two_view_geometry(
+        camera(case.camera1, case.image1),
+        found.pts1,
+        camera(case.camera2, case.image2),
+        found.pts2,
+        pairs,
+        options,
+    )
+    label = pycolmap.TwoViewGeometryConfiguration(geometry.config).name.lower()
+    error = None
+    if case.R is not None and label in ("calibrated", "planar", "panoramic", "planar_or_panoramic"):
+        pose = geometry.cam2_from_cam1
+        R = np.asarray(pose.rotation.matrix())
+        t = np.asarray(pose.translation)
+        if np.linalg.norm(t) > 0:
+            error = pose_error_deg(R, t / np.linalg.norm(t), case.R, case.t)
+    return label, error
+
+
+def run(cases: list[Case], features: str, colmap: bool) -> list[dict]:
+    rows = []
+    for case in cases:
+        found, detect_seconds = cached_matches(case, features)
+        tic = time.perf_counter()
+        result = analyze(
+            case.image1, case.image2, case.camera1, case.camera2, matches=found, features=features
+        )
+        seconds = time.perf_counter() - tic
+        error = None
+        if case.R is not None:
+            error = (
+                180.0 if result.pose is None else pose_error_deg(result.pose.R, result.pose.t, case.R, case.t)
+            )
+        h_seconds = result.models["H"].seconds if "H" in result.models else 0.0
+        diag_seconds = result.timings["diagnosis"] + h_seconds
+        label, colmap_error = colmap_label(case, found) if colmap else ("-", None)
+        row = {
+            "set": case.set,
+            "name": case.name,
+            "error": error,
+            "verdict": result.verdict,
+            "label": result.diagnosis.configuration,
+            "colmap": label,
+            "colmap_error": colmap_error,
+            "expect": case.expect,
+            "diag_seconds": diag_seconds,
+            "base_seconds": detect_seconds + seconds - diag_seconds,
+            "failed": [r.check for r in result.diagnosis.failed],
+            "metrics": result.diagnosis.metrics,
+        }
+        rows.append(row)
+    return rows
+
+
+def _pose_right(row: dict) -> tuple[bool, bool]:
+    ours = (row["verdict"] == "reliable") == (row["error"] < 5)
+    colmap_ok = row["colmap"] == "calibrated" and row["colmap_error"] is not None and row["colmap_error"] < 5
+    # COLMAP's "calibrated" is its go; right when its own pose is within 5 deg, or when it refused a pair
+    # on which our (same-match) pose is off by 5 deg or more.
+    theirs = colmap_ok if row["colmap"] == "calibrated" else row["error"] >= 5
+    return ours, theirs
+
+
+def _label_right(row: dict, label: str) -> bool:
+    expect = row["expect"]
+    if expect == "planar":
+        return label in PLANAR
+    if expect == "not_planar":
+        return label not in PLANAR | {"panoramic"}
+    return label == expect
+
+
+def print_tables(rows: list[dict]) -> None:
+    sets = list(dict.fromkeys(r["set"] for r in rows))
+    for name in sets:
+        part = [r for r in rows if r["set"] == name]
+        print(f"\n### {name} ({len(part)} pairs)\n")
+        if part[0]["error"] is not None:
+            print("| pair | error (deg) | verdict | label | failed checks | COLMAP label | COLMAP error |")
+            print("|---|---|---|---|---|---|---|")
+            for r in part:
+                ce = "-" if r["colmap_error"] is None else f"{r['colmap_error']:.2f}"
+                print(
+                    f"| {r['name']} | {r['error']:.2f} | {r['verdict']} | {r['label']} | "
+                    f"{', '.join(r['failed']) or '-'} | {r['colmap']} | {ce} |"
+                )
+        else:
+            print("| pair | expected | verdict | label | failed checks | COLMAP label |")
+            print("|---|---|---|---|---|---|")
+            for r in part:
+                print(
+                    f"| {r['name']} | {r['expect']} | {r['verdict']} | {r['label']} | "
+                    f"{', '.join(r['failed']) or '-'} | {r['colmap']} |"
+                )
+    print("\n### Summary\n")
+    print("| set | pairs | measure | ours | COLMAP | our label right | COLMAP right | diagnosis cost |")
+    print("|---|---|---|---|---|---|---|---|")
+    pose_rows = [r for r in rows if r["error"] is not None]
+    for name in sets + (["all pose sets"] if len({r["set"] for r in pose_rows}) > 1 else []):
+        part = pose_rows if name == "all pose sets" else [r for r in rows if r["set"] == name]
+        cost = sum(r["diag_seconds"] for r in part) / max(sum(r["base_seconds"] for r in part), 1e-9)
+        if part[0]["error"] is not None:
+            err = np.array([r["error"] for r in part])
+            rel = np.array([r["verdict"] == "reliable" for r in part])
+            precision = f"{np.mean(err[rel] < 5):.2f} ({rel.sum()})" if rel.any() else "- (0)"
+            recall = f"{np.mean(rel[err < 2]):.2f} ({(err < 2).sum()})" if (err < 2).any() else "- (0)"
+            bad = int(np.sum(rel & (err > 10)))
+            right = [_pose_right(r) for r in part]
+            ours = sum(a for a, _ in right)
+            theirs = sum(b for _, b in right)
+            measure = "precision / recall of reliable; reliable with err > 10"
+            print(
+                f"| {name} | {len(part)} | {measure} | {precision} / {recall}; {bad} | - | "
+                f"{ours}/{len(part)} | {theirs}/{len(part)} | +{cost:.0%} |"
+            )
+        else:
+            ours = sum(_label_right(r, r["label"]) for r in part)
+            theirs = sum(_label_right(r, r["colmap"]) for r in part)
+            print(
+                f"| {name} | {len(part)} | label is {part[0]['expect']} | {ours / len(part):.0%} | "
+                f"{theirs / len(part):.0%} | {ours}/{len(part)} | {theirs}/{len(part)} | +{cost:.0%} |"
+            )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--data", type=Path, default=DEFAULT_DATA)
+    parser.add_argument("--features", default="orb")
+    parser.add_argument(
+        "--sets", nargs="+", default=list(POSE_SETS + LABEL_SETS), choices=list(POSE_SETS + LABEL_SETS)
+    )
+    parser.add_argument("--no-colmap", action="store_true", help="Skip COLMAP's labels.")
+    parser.add_argument("--rows", type=Path, help="Also write every row (with metrics) to this JSON file.")
+    args = parser.parse_args()
+    rows = run(load_cases(args.data, args.sets), args.features, not args.no_colmap)
+    if args.rows:
+        args.rows.write_text(json.dumps(jsonify(rows), indent=1))
+    print(f"features: {args.features}")
+    print_tables(rows)
+
+
+if __name__ == "__main__":
+    main()

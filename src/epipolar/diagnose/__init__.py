@@ -1,0 +1,134 @@
+"""Metrics, configuration label, verdict, reasons and suggested actions for one image pair.
+
+Reads what earlier steps stored (matches, fits, pose) and re-estimates nothing, except one optional
+F on the outliers (the second-motion check). Each check is a small function returning a ``Reason``
+(passed, failed or skipped, with its value, threshold and one sentence); the verdict follows: any
+failed "fail" check makes the result unreliable, any failed "warn" check makes it weak. The checks,
+their options, defaults and sources are listed in docs/diagnosis.md.
+
+Modules: ``metrics`` (the numbers), ``evidence``, ``fit``, ``scene``, ``calibration``, ``matching``
+(the checks by family), ``decision`` (label, verdict, actions).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+
+from epipolar.camera import Camera
+from epipolar.config import DiagnosisOptions
+from epipolar.diagnose import calibration, evidence, fit, matching, scene
+from epipolar.diagnose.decision import ACTIONS, actions, configuration, verdict
+from epipolar.diagnose.metrics import Inputs, compute_metrics, distinct_mask
+from epipolar.errors import InputError
+from epipolar.results import Diagnosis, Matches, ModelFit, Pose, Reason
+
+__all__ = ["ACTIONS", "Inputs", "compute_metrics", "diagnose"]
+
+
+def diagnose(
+    matches: Matches,
+    models: Mapping[str, ModelFit],
+    pose: Pose | None,
+    calibrated: bool | None = None,
+    options: DiagnosisOptions | None = None,
+    *,
+    camera1: Camera | None = None,
+    camera2: Camera | None = None,
+    size1: tuple[int, int] | None = None,
+    size2: tuple[int, int] | None = None,
+    expected_pose: tuple[np.ndarray, np.ndarray] | None = None,
+) -> Diagnosis:
+    """Judge one pair: verdict, configuration, metrics, reasons, actions.
+
+    Args:
+        matches: the putative matches.
+        models: fits by kind; "F" always, "E" when calibrated, "H" when fitted.
+        pose: the pose recovered from E (None when uncalibrated or E failed).
+        calibrated: both cameras are known (default: ``camera1`` is given). Without cameras the checks
+            that need K (cheirality, parallax, pose uncertainty, E vs F, focal) are skipped.
+        options: check thresholds (``DiagnosisOptions``).
+        camera1, camera2: the cameras, for the calibration checks and the pose uncertainty.
+        size1, size2: (width, height) of the images, px, for coverage and the watermark border.
+        expected_pose: prior ``cam2_from_cam1`` (R (3, 3), t (3,)) to compare with, e.g. a stereo rig's.
+    """
+    opts = options or DiagnosisOptions()
+    if camera1 is not None and camera2 is None:
+        camera2 = camera1
+    if calibrated is None:
+        calibrated = camera1 is not None
+    if expected_pose is not None:
+        expected_pose = _check_prior(expected_pose)
+    inp = Inputs(
+        matches,
+        models,
+        pose,
+        camera1 if calibrated else None,
+        camera2 if calibrated else None,
+        size1,
+        size2,
+        expected_pose,
+    )
+    metrics = compute_metrics(inp, opts)
+    primary = inp.primary
+    if opts.extra_checks and opts.second_model:
+        metrics.update(matching.second_motion_metrics(inp, distinct_mask(matches), opts))
+    threshold = primary.threshold_px if primary is not None else None
+
+    reasons: list[Reason] = []
+    if opts.extra_checks:
+        reasons.append(calibration.units(metrics, threshold, opts))
+    reasons.append(evidence.enough_matches(metrics, opts))
+    if primary is not None and reasons[-1].passed:
+        reasons.append(evidence.model_found(primary))
+    if all(r.passed is not False for r in reasons) and primary is not None:
+        reasons += [evidence.motion(metrics, opts)]
+        if opts.extra_checks and reasons[-1].passed:
+            reasons.append(evidence.watermark(metrics, opts))
+        reasons += [
+            evidence.enough_inliers(metrics, opts),
+            evidence.inlier_ratio(metrics, opts),
+            fit.residuals(metrics, threshold, opts),
+        ]
+        h = scene.homography(metrics, calibrated, opts)
+        reasons.append(h)
+        if opts.extra_checks:
+            reasons += [fit.coverage(metrics, opts), scene.rotation_only(metrics, h.passed is False, opts)]
+        reasons += [scene.cheirality(metrics, calibrated, opts), scene.parallax(metrics, calibrated, opts)]
+        if opts.extra_checks:
+            reasons += [
+                scene.pose_uncertainty(metrics, calibrated, opts),
+                calibration.e_vs_f(metrics, calibrated, h.passed is False, opts),
+                calibration.focal(metrics, calibrated, h.passed is False, opts),
+                calibration.distortion(metrics, opts),
+                matching.repeated_texture(metrics, opts),
+                matching.second_motion(metrics, opts),
+                matching.prior(metrics, expected_pose is not None, opts),
+            ]
+    by_check = {r.check: r for r in reasons}
+    return Diagnosis(
+        verdict(reasons),
+        configuration(by_check, metrics, calibrated),
+        metrics,
+        tuple(reasons),
+        actions(reasons),
+    )
+
+
+def _check_prior(prior) -> tuple[np.ndarray, np.ndarray]:
+    try:
+        R, t = prior
+        R = np.asarray(R, dtype=np.float64)
+        t = np.asarray(t, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        raise InputError(
+            f"expected_pose: expected a pair (R (3, 3), t (3,)), got {type(prior).__name__}"
+        ) from None
+    if R.shape != (3, 3) or t.shape != (3,) or not (np.isfinite(R).all() and np.isfinite(t).all()):
+        raise InputError(f"expected_pose: expected finite R (3, 3) and t (3,), got {R.shape} and {t.shape}")
+    if not np.allclose(R @ R.T, np.eye(3), atol=1e-3) or np.linalg.det(R) < 0:
+        raise InputError("expected_pose: R is not a rotation matrix (R R^T != I or det < 0)")
+    if np.linalg.norm(t) == 0:
+        raise InputError("expected_pose: t has zero length; give the translation direction")
+    return R, t / np.linalg.norm(t)

@@ -1,0 +1,87 @@
+"""Calibration sanity: threshold units, E against F, the focal length F implies, radial residuals."""
+
+from __future__ import annotations
+
+import math
+
+from epipolar.config import DiagnosisOptions
+from epipolar.results import Reason
+
+
+def units(m: dict, threshold: float | None, opts: DiagnosisOptions) -> Reason:
+    """Points that look normalized (spread of a few units) under a pixel threshold, or the reverse."""
+    spread = m.get("point_spread_px")
+    if spread is None or threshold is None:
+        return Reason("units", spread, None, None, "Skipped: no matches.")
+    if spread < opts.min_point_spread_px:
+        return Reason(
+            "units",
+            spread,
+            opts.min_point_spread_px,
+            False,
+            f"The points spread over only {spread:.3g} units while the threshold is {threshold:g} px: they look "
+            "like normalized coordinates; pass pixels (thresholds are always in pixels).",
+        )
+    if threshold < spread * opts.min_threshold_share:
+        return Reason(
+            "units",
+            threshold,
+            spread * opts.min_threshold_share,
+            False,
+            f"The threshold {threshold:g} px is tiny against points spread over {spread:.0f} px: it looks like a "
+            "normalized-coordinate threshold; give it in pixels.",
+        )
+    return Reason("units", spread, opts.min_point_spread_px, True, f"Points spread over {spread:.0f} px.")
+
+
+def e_vs_f(m: dict, calibrated: bool, planar: bool, opts: DiagnosisOptions) -> Reason:
+    """COLMAP's ``min_E_F_inlier_ratio = 0.95``: E must keep nearly every inlier F keeps."""
+    ratio, n = m.get("e_f_inlier_ratio"), m.get("num_inliers_F") or 0
+    if not calibrated or ratio is None or planar:
+        why = "F is ill-posed on a plane / rotation" if planar else "needs K and both fits"
+        return Reason("e_vs_f", None, opts.min_e_f_inlier_ratio, None, f"Skipped: {why}.", "warn")
+    # The ratio of two inlier counts fluctuates: allow two binomial standard deviations for n F inliers.
+    p = opts.min_e_f_inlier_ratio
+    bound = p - 2.0 * math.sqrt(p * (1.0 - p) / max(n, 1))
+    ok = ratio >= bound
+    text = f"E keeps {ratio:.0%} of F's inliers" + (
+        "." if ok else ": the intrinsics do not fit these images (wrong K, or distortion not corrected)."
+    )
+    return Reason("e_vs_f", ratio, bound, ok, text, severity="warn")
+
+
+def focal(m: dict, calibrated: bool, planar: bool, opts: DiagnosisOptions) -> Reason:
+    """Bougnoux's focal lengths from F against K's (PoseLib ``focals_from_fundamental``)."""
+    err = m.get("focal_error")
+    if not calibrated or err is None or planar:
+        why = "needs K and a non-planar F" if not planar else "F is ill-posed on a plane / rotation"
+        return Reason("focal", err, None, None, f"Skipped: {why}.", "warn")
+    limit = math.log1p(opts.max_focal_error)
+    sv = m.get("essential_sv_ratio")
+    # Fail only when K2^T F K1 is also far from an essential matrix: in the common near-degenerate
+    # configurations (optical axes nearly coplanar) Bougnoux's focal is noise but any K fits.
+    ok = err <= limit or (sv is not None and sv >= opts.min_essential_sv_ratio)
+    f1, f2 = m["focal_from_F1"], m["focal_from_F2"]
+    text = f"F implies focal lengths {f1:.0f} / {f2:.0f} px" + (
+        " in line with K (or unobservable here)."
+        if ok
+        else f", more than {opts.max_focal_error:.0%} off K's, and K2^T F K1 is not essential (singular-value "
+        f"ratio {sv:.2f}): check the intrinsics."
+    )
+    return Reason("focal", math.expm1(err), opts.max_focal_error, ok, text, severity="warn")
+
+
+def distortion(m: dict, opts: DiagnosisOptions) -> Reason:
+    """Residuals growing with the distance from the principal point: uncorrected radial distortion."""
+    corr = m.get("radial_residual_correlation")
+    if corr is None:
+        return Reason(
+            "distortion", None, opts.max_radial_correlation, None, "Skipped: too few inliers.", "warn"
+        )
+    ok = corr <= opts.max_radial_correlation
+    text = f"Rank correlation of inlier residual with radius {corr:+.2f}" + (
+        "."
+        if ok
+        else ": residuals grow towards the image border, the signature of uncorrected lens distortion."
+    )
+    return Reason("distortion", corr, opts.max_radial_correlation, ok, text, severity="warn")

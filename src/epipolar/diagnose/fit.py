@@ -1,0 +1,47 @@
+"""Fit quality and spatial support: residual distribution of the inliers, their spread over each image."""
+
+from __future__ import annotations
+
+from epipolar.config import DiagnosisOptions
+from epipolar.results import Reason
+
+
+def residuals(m: dict, threshold: float | None, opts: DiagnosisOptions) -> Reason:
+    """Median and 90th percentile of the inliers' Sampson distances against the threshold.
+
+    Under Gaussian noise of the level the threshold assumes (threshold = 1.96 sigma, the 95 % one-dof
+    cut-off) the truncated residuals have median 0.32 and 90th percentile 0.74 of the threshold; with
+    noise as large as the threshold they reach 0.44 / 0.87, and a flat distribution (threshold far too
+    tight, or a wrong model) gives 0.5 / 0.9.
+    """
+    median, p90 = m["median_sampson_px"], m["p90_sampson_px"]
+    if median is None or threshold is None:
+        return Reason("residuals", None, None, None, "Skipped: no inliers to measure residuals on.", "warn")
+    share, share90 = median / threshold, p90 / threshold
+    ok = share <= opts.max_median_residual_share and share90 <= opts.max_p90_residual_share
+    text = (
+        f"Inlier Sampson distances: median {median:.2f} px, 90th percentile {p90:.2f} px "
+        f"({share:.0%} / {share90:.0%} of the {threshold:g} px threshold)."
+    )
+    if not ok:
+        text += " They pile up at the threshold: it is too tight for this noise, or the model does not fit."
+    return Reason("residuals", share, opts.max_median_residual_share, ok, text, severity="warn")
+
+
+def coverage(m: dict, opts: DiagnosisOptions) -> Reason:
+    """Inliers spread over both images: grid occupancy and convex-hull area share (the worse image)."""
+    grids = [m.get(f"grid_coverage{k}") for k in (1, 2)]
+    hulls = [m.get(f"hull_area_share{k}") for k in (1, 2)]
+    if None in grids or None in hulls:
+        return Reason(
+            "coverage", None, opts.min_hull_area_share, None, "Skipped: no inliers.", severity="warn"
+        )
+    grid, hull = min(grids), min(hulls)
+    ok = grid >= opts.min_grid_coverage and hull >= opts.min_hull_area_share
+    text = (
+        f"Inliers cover {grid:.0%} of a {opts.coverage_grid}x{opts.coverage_grid} grid and a convex hull of "
+        f"{hull:.0%} of the image (worse image)."
+    )
+    if not ok:
+        text += " They are clustered in a small region, so the geometry is extrapolated everywhere else."
+    return Reason("coverage", hull, opts.min_hull_area_share, ok, text, severity="warn")
