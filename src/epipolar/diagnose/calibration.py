@@ -19,8 +19,8 @@ def units(m: dict, threshold: float | None, opts: DiagnosisOptions) -> Reason:
             spread,
             opts.min_point_spread_px,
             False,
-            f"The points spread over only {spread:.3g} units while the threshold is {threshold:g} px: they look "
-            "like normalized coordinates; pass pixels (thresholds are always in pixels).",
+            f"The points spread over only {spread:.3g} units while the threshold is {threshold:g} px: "
+            "they look like normalized coordinates; pass pixels (thresholds are always in pixels).",
         )
     if threshold < spread * opts.min_threshold_share:
         return Reason(
@@ -28,8 +28,8 @@ def units(m: dict, threshold: float | None, opts: DiagnosisOptions) -> Reason:
             threshold,
             spread * opts.min_threshold_share,
             False,
-            f"The threshold {threshold:g} px is tiny against points spread over {spread:.0f} px: it looks like a "
-            "normalized-coordinate threshold; give it in pixels.",
+            f"The threshold {threshold:g} px is tiny against points spread over {spread:.0f} px: it looks "
+            "like a normalized-coordinate threshold; give it in pixels.",
         )
     return Reason("units", spread, opts.min_point_spread_px, True, f"Points spread over {spread:.0f} px.")
 
@@ -65,8 +65,8 @@ def focal(m: dict, calibrated: bool, planar: bool, opts: DiagnosisOptions) -> Re
     text = f"F implies focal lengths {f1:.0f} / {f2:.0f} px" + (
         " in line with K (or unobservable here)."
         if ok
-        else f", more than {opts.max_focal_error:.0%} off K's, and K2^T F K1 is not essential (singular-value "
-        f"ratio {sv:.2f}): check the intrinsics."
+        else f", more than {opts.max_focal_error:.0%} off K's, and K2^T F K1 is not essential "
+        f"(singular-value ratio {sv:.2f}): check the intrinsics."
     )
     return Reason("focal", math.expm1(err), opts.max_focal_error, ok, text, severity="warn")
 

@@ -15,23 +15,23 @@ ACTIONS: dict[str, str] = {
     "motion": "The images are (nearly) identical: choose frames further apart.",
     "watermark": "Mask the static overlay (logo, timestamp, border) before matching, or crop it away.",
     "enough_inliers": "Few inliers: raise the feature budget or try features='sift'.",
-    "inlier_ratio": "Low inlier ratio: check that the images overlap, try features='sift' or a stricter ratio "
-    "test, or choose another frame pair.",
+    "inlier_ratio": "Low inlier ratio: check that the images overlap, try features='sift' or a stricter "
+    "ratio test, or choose another frame pair.",
     "residuals": "Inlier residuals pile up at the threshold: undistort first if the lens is not corrected, "
     "or loosen threshold_px (or downscale with max_image_side and retry).",
     "coverage": "Inliers are clustered: raise the feature budget, or choose a pair whose overlap covers "
     "more of the images.",
     "homography": "A homography explains the matches: use result.H for a planar scene or a rotation-only "
     "camera, or choose a pair with more depth variation and baseline for F / E.",
-    "rotation_only": "The camera only rotated: use result.H (panorama stitching); a translation needs another "
-    "frame pair with baseline.",
+    "rotation_only": "The camera only rotated: use result.H (panorama stitching); a translation needs "
+    "another frame pair with baseline.",
     "cheirality": "Many points lie behind a camera: check the intrinsics and that image 1 and image 2 are "
     "not swapped.",
     "parallax": "Low parallax: the translation direction is not trustworthy; choose frames further apart.",
     "pose_uncertainty": "The pose is poorly constrained: choose frames further apart, or raise the feature "
     "budget for more, better-spread inliers.",
-    "e_vs_f": "E explains clearly fewer matches than F: check the intrinsics (K1 / K2, image size) and undistort "
-    "first.",
+    "e_vs_f": "E explains clearly fewer matches than F: check the intrinsics (K1 / K2, image size) and "
+    "undistort first.",
     "focal": "The focal length implied by F disagrees with K: check the intrinsics (units, image scaling, "
     "which camera is which).",
     "distortion": "Residuals grow with the radius: calibrate the distortion and undistort first.",

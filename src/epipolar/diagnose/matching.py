@@ -10,7 +10,6 @@ from epipolar.diagnose.metrics import Inputs
 from epipolar.estimate import fit_fundamental
 from epipolar.results import Reason
 
-
 SECOND_MODEL_ITERATIONS = 600
 
 
