@@ -319,7 +319,10 @@ def calibration_metrics(inp: Inputs, distinct: np.ndarray) -> dict:
         out.update(_focal_check(inp, F))
     primary = inp.primary
     if primary is not None and primary.ok:
-        keep = primary.inliers & distinct
+        # Residuals of the primary model on the looser F inliers: a rigid E cannot bend with the lens, so
+        # undistorted-by-mistake points show growing E residuals towards the border that F partly absorbs.
+        support = F.inliers if (F is not None and F.ok and primary is not F) else primary.inliers
+        keep = support & distinct & np.isfinite(primary.residuals)
         if np.count_nonzero(keep) >= 20:
             centre = (
                 np.asarray(inp.camera1.K)[:2, 2]

@@ -88,13 +88,18 @@ def cheirality(m: dict, calibrated: bool, opts: DiagnosisOptions) -> Reason:
             "cheirality", None, opts.min_in_front_share, None, "Skipped: needs both cameras' intrinsics."
         )
     ok = share >= opts.min_in_front_share
-    text = (
-        f"{share:.0%} of the triangulated inliers lie in front of both cameras."
-        if ok
-        else f"Only {share:.0%} of the triangulated inliers lie in front of both cameras: wrong intrinsics, "
-        "swapped images or a wrong model."
+    if ok:
+        text = f"{share:.0%} of the triangulated inliers lie in front of both cameras."
+        return Reason("cheirality", share, opts.min_in_front_share, True, text)
+    # A minority behind is wrong matches that happen to fit E (common along the radial epipolar lines of
+    # forward motion); a majority behind means the pose itself is wrong.
+    severity = "fail" if share < 0.5 else "warn"
+    text = f"Only {share:.0%} of the triangulated inliers lie in front of both cameras: " + (
+        "wrong intrinsics, swapped images or a wrong model."
+        if severity == "fail"
+        else "some inliers are wrong matches that fit E."
     )
-    return Reason("cheirality", share, opts.min_in_front_share, ok, text)
+    return Reason("cheirality", share, opts.min_in_front_share, False, text, severity=severity)
 
 
 def parallax(m: dict, calibrated: bool, opts: DiagnosisOptions) -> Reason:

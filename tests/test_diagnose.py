@@ -1,0 +1,251 @@
+"""Diagnosis checks on synthetic scenes with exact answers, bad options, and the JSON / summary outputs."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from epipolar import analyze
+from epipolar.camera import Camera
+from epipolar.config import DiagnosisOptions, make_options
+from epipolar.diagnose import ACTIONS, diagnose
+from epipolar.errors import InputError, OptionError
+from epipolar.geometry import rotation_from_axis_angle
+from epipolar.results import Matches
+from epipolar.synthetic import make_scene
+
+SIZE = (1024, 768)
+BLANK = np.zeros((SIZE[1], SIZE[0]), dtype=np.uint8)
+
+
+def run(pts1, pts2, K1=None, K2=None, **kwargs):
+    """analyze on blank images of the scene's size with the given correspondences."""
+    return analyze(BLANK, BLANK, K1, K2, matches=(pts1, pts2), **kwargs)
+
+
+def statuses(result) -> dict[str, str]:
+    return {r.check: r.status for r in result.diagnosis.reasons}
+
+
+@pytest.fixture(scope="module")
+def general():
+    return make_scene(seed=11, n_points=400, noise_px=0.3, outlier_ratio=0.2, rotation_deg=8.0)
+
+
+def test_general_scene_is_reliable_with_every_check_reported(general):
+    result = run(general.pts1, general.pts2, general.K1, general.K2)
+    d = result.diagnosis
+    assert d.verdict == "reliable", [r.message for r in d.failed]
+    assert d.configuration == "calibrated"
+    st = statuses(result)
+    for check in ("units", "coverage", "homography", "parallax", "pose_uncertainty", "e_vs_f", "second_motion"):
+        assert st[check] == "passed", (check, d.reason(check))
+    assert st["prior"] == "skipped" and st["rotation_only"] == "skipped"
+    assert d.actions == ()
+    # JSON-valid (no NaN / inf) and carries the status of each reason.
+    text = json.dumps(d.to_dict(), allow_nan=False)
+    assert '"status": "skipped"' in text and '"status": "passed"' in text
+    assert d.metrics["translation_std_deg"] < 1.0 and d.metrics["parallax_deg"] > 1.0
+
+
+def test_uncalibrated_skips_the_checks_that_need_k_and_says_so(general):
+    result = run(general.pts1, general.pts2)
+    d = result.diagnosis
+    assert d.configuration == "uncalibrated" and d.verdict == "reliable"
+    skipped = {r.check: r for r in d.skipped}
+    for check in ("cheirality", "parallax", "pose_uncertainty", "e_vs_f", "focal"):
+        assert check in skipped and skipped[check].message.startswith("Skipped"), check
+        assert skipped[check].passed is None and skipped[check].to_dict()["status"] == "skipped"
+
+
+def test_planar_scene_uncalibrated_is_planar_or_panoramic():
+    s = make_scene(seed=3, n_points=300, noise_px=0.3, outlier_ratio=0.1, planar=True)
+    d = run(s.pts1, s.pts2).diagnosis
+    assert d.configuration == "planar_or_panoramic" and d.verdict == "unreliable"
+    assert d.reason("homography").status == "failed"
+    assert ACTIONS["homography"] in d.actions
+
+
+def test_planar_scene_calibrated_is_planar_not_panoramic():
+    s = make_scene(seed=3, n_points=300, noise_px=0.3, outlier_ratio=0.1, planar=True, baseline=2.0)
+    d = run(s.pts1, s.pts2, s.K1, s.K2).diagnosis
+    assert d.configuration == "planar", d.reason("rotation_only")
+    assert d.reason("rotation_only").passed is True
+    assert d.verdict != "reliable"
+
+
+def test_pure_rotation_calibrated_is_panoramic():
+    s = make_scene(seed=5, n_points=300, noise_px=0.3, outlier_ratio=0.1, pure_rotation=True, rotation_deg=15)
+    d = run(s.pts1, s.pts2, s.K1, s.K2).diagnosis
+    assert d.configuration == "panoramic" and d.verdict == "unreliable"
+    assert d.reason("rotation_only").passed is False
+    assert d.metrics["rotation_homography_deviation"] < 0.01
+
+
+def test_identical_points_are_degenerate():
+    s = make_scene(seed=2, n_points=200)
+    d = run(s.pts1, s.pts1.copy(), s.K1).diagnosis
+    assert d.configuration == "degenerate" and d.verdict == "unreliable"
+    assert d.reason("motion").passed is False
+
+
+def test_random_matches_are_no_overlap():
+    rng = np.random.default_rng(0)
+    pts1 = rng.uniform([0, 0], SIZE, size=(400, 2))
+    pts2 = rng.uniform([0, 0], SIZE, size=(400, 2))
+    d = run(pts1, pts2).diagnosis
+    assert d.configuration == "no_overlap" and d.verdict == "unreliable"
+
+
+def test_static_overlay_in_the_border_is_a_watermark(general):
+    rng = np.random.default_rng(1)
+    # 300 logo corners along the bottom border that do not move between the frames.
+    logo = np.column_stack([rng.uniform(0, SIZE[0], 300), rng.uniform(SIZE[1] - 60, SIZE[1] - 1, 300)])
+    inside = (general.pts1[:, 1] > 0.1 * SIZE[1]) & (general.pts1[:, 1] < 0.9 * SIZE[1])
+    inside &= (general.pts1[:, 0] > 0.1 * SIZE[0]) & (general.pts1[:, 0] < 0.9 * SIZE[0])
+    pts1 = np.vstack([general.pts1[inside], logo])
+    pts2 = np.vstack([general.pts2[inside], logo])
+    d = run(pts1, pts2, general.K1).diagnosis
+    assert d.reason("watermark").passed is False
+    assert d.configuration == "watermark" and d.verdict == "unreliable"
+
+
+def test_wrong_focal_length_is_caught():
+    s = make_scene(seed=21, n_points=400, noise_px=0.3, rotation_deg=20.0, depth_range=(3.0, 15.0))
+    wrong = np.array(s.K1, dtype=float)
+    wrong[0, 0] *= 2.5
+    wrong[1, 1] *= 2.5
+    d = run(s.pts1, s.pts2, wrong).diagnosis
+    assert d.verdict != "reliable"
+    failed = {r.check for r in d.failed}
+    assert failed & {"e_vs_f", "focal"}, [r.message for r in d.reasons]
+    # The right K passes both.
+    good = run(s.pts1, s.pts2, s.K1).diagnosis
+    assert good.reason("e_vs_f").passed is True and good.reason("focal").passed is not False
+
+
+def test_normalized_points_with_pixel_threshold_are_a_units_mistake(general):
+    x1 = (general.pts1 - general.K1[:2, 2]) / general.K1[0, 0]
+    x2 = (general.pts2 - general.K2[:2, 2]) / general.K2[0, 0]
+    d = run(x1, x2).diagnosis
+    assert d.reason("units").passed is False
+    assert d.configuration == "insufficient" and d.verdict == "unreliable"
+    assert d.actions[0] == ACTIONS["units"]
+
+
+def test_threshold_given_in_normalized_units_is_flagged(general):
+    d = run(general.pts1, general.pts2, threshold_px=1e-3).diagnosis
+    assert d.reason("units").passed is False
+
+
+def test_two_rigid_motions_are_a_second_motion():
+    a = make_scene(seed=31, n_points=300, noise_px=0.3, rotation_deg=6.0)
+    b = make_scene(seed=32, n_points=250, noise_px=0.3, rotation_deg=12.0)
+    # Same camera for both motions (a moving object): use the first scene's K for the second's rays.
+    x = (b.pts1 - b.K1[:2, 2]) / b.K1[0, 0] * a.K1[0, 0] + a.K1[:2, 2]
+    y = (b.pts2 - b.K2[:2, 2]) / b.K2[0, 0] * a.K1[0, 0] + a.K1[:2, 2]
+    d = run(np.vstack([a.pts1, x]), np.vstack([a.pts2, y])).diagnosis
+    assert d.reason("second_motion").passed is False, d.reason("second_motion")
+    assert d.verdict == "weak"
+
+
+def test_many_to_one_matches_are_repeated_texture(general):
+    n = len(general.pts1)
+    indices = np.stack([np.arange(n), np.arange(n) // 3], axis=1)  # three matches onto each keypoint
+    found = Matches(
+        general.pts1, general.pts2, indices, np.ones(n), np.full(n, 0.5), "orb", "bf+ratio", {"matches": n}
+    )
+    d = analyze(BLANK, BLANK, general.K1, matches=found).diagnosis
+    assert d.reason("repeated_texture").passed is False
+    user = run(general.pts1, general.pts2, general.K1).diagnosis
+    assert user.reason("repeated_texture").status == "skipped"
+
+
+def test_prior_agreement_swapped_and_wrong(general):
+    R, t = general.R, general.t
+    ok = run(general.pts1, general.pts2, general.K1, general.K2, expected_pose=(R, t)).diagnosis
+    assert ok.reason("prior").passed is True
+    swapped = run(general.pts1, general.pts2, general.K1, general.K2, expected_pose=(R.T, -R.T @ t)).diagnosis
+    assert swapped.reason("prior").passed is False and "swapped" in swapped.reason("prior").message
+    off = rotation_from_axis_angle(np.radians(20.0) * np.array([0.0, 1.0, 0.0])) @ R
+    wrong = run(general.pts1, general.pts2, general.K1, general.K2, expected_pose=(off, t)).diagnosis
+    assert wrong.reason("prior").passed is False and "calibration or the pairing" in wrong.reason("prior").message
+    assert wrong.verdict == "unreliable"
+
+
+@pytest.mark.parametrize("k1", [-0.25, -0.1])
+def test_uncorrected_distortion_is_caught(k1):
+    s = make_scene(seed=41, n_points=500, noise_px=0.2, rotation_deg=8.0)
+    camera = Camera(K=s.K1, dist=np.array([k1, 0.0, 0, 0, 0]), image_size=SIZE)
+    # Project the scene through the distorted lens, then analyze as if there were no distortion.
+    rng = np.random.default_rng(41)
+    pts1 = camera.project(s.points3d) + rng.normal(0, 0.2, (500, 2))
+    pts2 = camera.project(s.points3d @ s.R.T + s.baseline * s.t) + rng.normal(0, 0.2, (500, 2))
+    d = run(pts1, pts2, s.K1).diagnosis
+    assert d.verdict != "reliable"
+    assert {r.check for r in d.failed} & {"e_vs_f", "distortion"}
+    assert any("undistort" in a for a in d.actions)
+    # With the distortion in the camera the same points are fine.
+    fixed = run(pts1, pts2, camera).diagnosis
+    assert fixed.verdict == "reliable", [r.message for r in fixed.failed]
+    assert fixed.reason("distortion").passed is True
+
+
+def test_extra_checks_off_runs_the_basic_gate_only(general):
+    d = run(general.pts1, general.pts2, general.K1, extra_checks=False).diagnosis
+    checks = {r.check for r in d.reasons}
+    assert {"enough_matches", "inlier_ratio", "homography", "cheirality", "parallax"} <= checks
+    assert not checks & {"coverage", "pose_uncertainty", "second_motion", "units", "prior"}
+    assert d.verdict == "reliable"
+
+
+def test_diagnose_directly_without_cameras_or_sizes(general):
+    result = run(general.pts1, general.pts2, general.K1)
+    d = diagnose(result.matches, result.models, result.pose, calibrated=False)
+    assert d.configuration == "uncalibrated" and d.reason("cheirality").status == "skipped"
+
+
+@pytest.mark.parametrize(
+    ("name", "value"),
+    [
+        ("max_h_inlier_ratio", 1.5),
+        ("min_inlier_ratio", -0.1),
+        ("max_radial_correlation", 2.0),
+        ("watermark_border", 0.6),
+        ("coverage_grid", 0),
+        ("second_model", "yes"),
+        ("max_translation_std_deg", float("nan")),
+    ],
+)
+def test_out_of_range_options_raise_naming_them(name, value):
+    with pytest.raises(OptionError, match=name):
+        DiagnosisOptions(**{name: value})
+    with pytest.raises(OptionError, match=name):
+        make_options(**{name: value})
+
+
+def test_unknown_option_names_suggest_the_close_one():
+    with pytest.raises(OptionError, match="max_off_plane_share"):
+        make_options(max_off_plane_shar=0.1)
+
+
+def test_bad_expected_pose_raises(general):
+    with pytest.raises(InputError, match="expected_pose"):
+        run(general.pts1, general.pts2, general.K1, expected_pose=(np.eye(2), np.zeros(3)))
+    with pytest.raises(InputError, match="expected_pose"):
+        run(general.pts1, general.pts2, general.K1, expected_pose=(np.eye(3), np.zeros(3)))
+    with pytest.raises(InputError, match="rotation"):
+        run(general.pts1, general.pts2, general.K1, expected_pose=(2 * np.eye(3), np.ones(3)))
+
+
+def test_summary_table_shows_pass_fail_and_skip(general):
+    from rich.console import Console
+
+    from epipolar.summary import print_summary
+
+    console = Console(record=True, width=200)
+    print_summary(run(general.pts1, general.pts2), console)
+    text = console.export_text()
+    assert "RELIABLE" in text and "skip" in text and "pass" in text and "pose_uncertainty" in text
