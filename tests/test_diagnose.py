@@ -40,7 +40,15 @@ def test_general_scene_is_reliable_with_every_check_reported(general):
     assert d.verdict == "reliable", [r.message for r in d.failed]
     assert d.configuration == "calibrated"
     st = statuses(result)
-    for check in ("units", "coverage", "homography", "parallax", "pose_uncertainty", "e_vs_f", "second_motion"):
+    for check in (
+        "units",
+        "coverage",
+        "homography",
+        "parallax",
+        "pose_uncertainty",
+        "e_vs_f",
+        "second_motion",
+    ):
         assert st[check] == "passed", (check, d.reason(check))
     assert st["prior"] == "skipped" and st["rotation_only"] == "skipped"
     assert d.actions == ()
@@ -171,7 +179,10 @@ def test_prior_agreement_swapped_and_wrong(general):
     assert swapped.reason("prior").passed is False and "swapped" in swapped.reason("prior").message
     off = rotation_from_axis_angle(np.radians(20.0) * np.array([0.0, 1.0, 0.0])) @ R
     wrong = run(general.pts1, general.pts2, general.K1, general.K2, expected_pose=(off, t)).diagnosis
-    assert wrong.reason("prior").passed is False and "calibration or the pairing" in wrong.reason("prior").message
+    assert (
+        wrong.reason("prior").passed is False
+        and "calibration or the pairing" in wrong.reason("prior").message
+    )
     assert wrong.verdict == "unreliable"
 
 
@@ -249,3 +260,22 @@ def test_summary_table_shows_pass_fail_and_skip(general):
     print_summary(run(general.pts1, general.pts2), console)
     text = console.export_text()
     assert "RELIABLE" in text and "skip" in text and "pass" in text and "pose_uncertainty" in text
+
+
+def test_retry_switches_to_sift_and_records_both_attempts(rendered_pair):
+    p = rendered_pair
+    once = analyze(p.image1, p.image2, p.K, max_features=150)
+    assert once.verdict != "reliable" and once.diagnosis.attempts == ()
+    result = analyze(p.image1, p.image2, p.K, max_features=150, retry=True)
+    first, second = result.diagnosis.attempts
+    assert first["changes"] == {} and first["verdict"] == once.verdict
+    assert second["changes"] == {"features": "sift"}
+    assert result.verdict == second["verdict"] == "reliable"
+    assert result.inputs["options"]["features"] == "sift"
+    assert json.loads(json.dumps(result.to_dict(), allow_nan=False))["diagnosis"]["attempts"][1]["verdict"]
+
+
+def test_retry_does_not_retry_what_options_cannot_fix():
+    s = make_scene(seed=2, n_points=200)
+    result = run(s.pts1, s.pts1.copy(), s.K1, retry=True)
+    assert result.diagnosis.configuration == "degenerate" and result.diagnosis.attempts == ()

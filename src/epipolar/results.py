@@ -274,6 +274,8 @@ class Diagnosis:
         metrics: named numbers the checks used.
         reasons: every check run, passed or not, in order.
         actions: what to try next, most useful first.
+        attempts: with ``analyze(..., retry=True)``, one summary per attempt (the option changes, verdict,
+            configuration and failed checks), first attempt first; empty otherwise.
     """
 
     verdict: str
@@ -281,6 +283,18 @@ class Diagnosis:
     metrics: dict[str, float | int | None]
     reasons: tuple[Reason, ...]
     actions: tuple[str, ...]
+    attempts: tuple[dict[str, Any], ...] = ()
+
+    def summary(self, changes: dict[str, Any]) -> dict[str, Any]:
+        """One attempt in a line: the option changes that produced it and what it concluded."""
+        return jsonify(
+            {
+                "changes": changes,
+                "verdict": self.verdict,
+                "configuration": self.configuration,
+                "failed": [r.check for r in self.failed],
+            }
+        )
 
     @property
     def failed(self) -> tuple[Reason, ...]:
@@ -302,6 +316,7 @@ class Diagnosis:
                 "metrics": self.metrics,
                 "reasons": [r.to_dict() for r in self.reasons],
                 "actions": list(self.actions),
+                "attempts": list(self.attempts),
             }
         )
 

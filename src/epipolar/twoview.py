@@ -40,6 +40,7 @@ def analyze(
     *,
     matches: Matches | tuple[np.ndarray, np.ndarray] | None = None,
     expected_pose: tuple[np.ndarray, np.ndarray] | None = None,
+    retry: bool = False,
     options: AnalyzeOptions | None = None,
     preset: str | None = None,
     **overrides: Any,
@@ -54,6 +55,9 @@ def analyze(
             (N, 2) pixels of the input images).
         expected_pose: prior ``cam2_from_cam1`` ``(R (3, 3), t (3,))``, e.g. a calibrated rig's; the
             diagnosis then checks the estimate against it (swapped images, wrong calibration or pairing).
+        retry: when the verdict is not reliable and a failed check names an option change that may help
+            (SIFT or more features, a looser threshold, cross-check), run once more with it; the better
+            result is returned and ``diagnosis.attempts`` records both.
         options, preset: base options (an ``AnalyzeOptions`` or a preset name from ``config.PRESETS``).
         **overrides: any field of ``AnalyzeOptions`` or ``DiagnosisOptions`` (e.g. ``features="sift"``,
             ``threshold_px=2.0``, ``min_inlier_ratio=0.2``); unknown names raise ``OptionError``.
@@ -113,9 +117,28 @@ def analyze(
         "camera2": None if cam2 is None else cam2.to_dict(),
         "options": opts.to_dict(),
     }
-    return TwoViewResult(
+    result = TwoViewResult(
         inputs=inputs, matches=found, models=models, pose=pose, diagnosis=diagnosis, timings=timings
     )
+    if retry:
+        result = _retry(result, image1, image2, camera1, camera2, matches, expected_pose, opts)
+    return result
+
+
+def _retry(result, image1, image2, camera1, camera2, matches, expected_pose, opts) -> TwoViewResult:
+    from dataclasses import replace
+
+    from epipolar.diagnose.retry import better, retry_overrides
+
+    change = retry_overrides(result.diagnosis, opts, matches_given=matches is not None)
+    if result.verdict == "reliable" or change is None:
+        return result
+    second = analyze(
+        image1, image2, camera1, camera2, matches=matches, expected_pose=expected_pose, options=opts, **change
+    )
+    attempts = (result.diagnosis.summary(changes={}), second.diagnosis.summary(changes=change))
+    chosen = second if better(result.diagnosis, second.diagnosis) else result
+    return replace(chosen, diagnosis=replace(chosen.diagnosis, attempts=attempts))
 
 
 def _cameras(camera1, camera2, size1, size2) -> tuple[Camera | None, Camera | None]:

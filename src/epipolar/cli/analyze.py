@@ -54,6 +54,10 @@ def analyze(
         str | None, typer.Option("--json", help="Write JSON to this file ('-' = stdout).")
     ] = None,
     matrices: Annotated[bool, typer.Option(help="Include F, E, H, R, t in the JSON.")] = False,
+    retry: Annotated[
+        bool,
+        typer.Option(help="When not reliable, retry once with the option change the failed checks suggest."),
+    ] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No summary.")] = False,
 ) -> None:
     """Match two images, estimate F / E / H and the pose, and judge whether to trust them.
@@ -83,6 +87,7 @@ def analyze(
             cam1,
             cam2,
             preset=None if preset is None else preset.value,
+            retry=retry,
             **{k: v for k, v in overrides.items() if v is not None},
         )
     except OptionError as exc:

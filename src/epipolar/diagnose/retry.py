@@ -1,0 +1,57 @@
+"""The second attempt of ``analyze(..., retry=True)``: the option change a failed check asks for."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from epipolar.config import AnalyzeOptions
+from epipolar.results import Diagnosis
+
+#: Failures no option change can fix: the scene or the pair itself (choose another pair, or use H).
+_SCENE = {
+    "motion",
+    "watermark",
+    "homography",
+    "rotation_only",
+    "parallax",
+    "prior",
+    "units",
+}
+_RANK = {"reliable": 0, "weak": 1, "unreliable": 2}
+
+
+def retry_overrides(diagnosis: Diagnosis, opts: AnalyzeOptions, matches_given: bool) -> dict[str, Any] | None:
+    """Option overrides for a second attempt, or None when a retry cannot help.
+
+    - too little evidence (matches, inliers, model, coverage, pose uncertainty): a richer detector
+      (ORB -> SIFT) or twice the feature budget;
+    - residuals piled up at the threshold: twice the threshold;
+    - repeated texture: mutual nearest neighbours only (cross_check).
+    Scene-level failures (identical images, plane, rotation, parallax, prior) and misuse are not retried.
+    """
+    failed = {r.check for r in diagnosis.failed if r.severity != "info"}
+    if not failed or failed & _SCENE or diagnosis.configuration in ("degenerate", "watermark", "no_overlap"):
+        return None
+    # More and better-spread inliers also shrink the pose uncertainty.
+    evidence = {
+        "enough_matches",
+        "model_found",
+        "enough_inliers",
+        "inlier_ratio",
+        "coverage",
+        "pose_uncertainty",
+    }
+    if failed & evidence and not matches_given:
+        if opts.features == "orb":
+            return {"features": "sift"}
+        return {"max_features": min(2 * opts.max_features, 32000)}
+    if "residuals" in failed:
+        return {"threshold_px": 2.0 * opts.threshold_px}
+    if "repeated_texture" in failed and not matches_given and not opts.cross_check:
+        return {"cross_check": True}
+    return None
+
+
+def better(first: Diagnosis, second: Diagnosis) -> bool:
+    """The second attempt's verdict is strictly better than the first's."""
+    return _RANK[second.verdict] < _RANK[first.verdict]
