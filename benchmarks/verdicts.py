@@ -282,12 +282,18 @@ def print_tables(rows: list[dict]) -> None:
             precision = f"{np.mean(err[rel] < 5):.2f} ({rel.sum()})" if rel.any() else "- (0)"
             recall = f"{np.mean(rel[err < 2]):.2f} ({(err < 2).sum()})" if (err < 2).any() else "- (0)"
             bad = int(np.sum(rel & (err > 10)))
+            # COLMAP's go is the label "calibrated"; its precision is judged on its own pose.
+            c_rel = np.array([r["colmap"] == "calibrated" for r in part])
+            c_err = np.array([180.0 if r["colmap_error"] is None else r["colmap_error"] for r in part])
+            c_precision = f"{np.mean(c_err[c_rel] < 5):.2f} ({c_rel.sum()})" if c_rel.any() else "- (0)"
+            c_recall = f"{np.mean(c_rel[err < 2]):.2f}" if (err < 2).any() else "-"
+            c_bad = int(np.sum(c_rel & (c_err > 10)))
             right = [_pose_right(r) for r in part]
             ours = sum(a for a, _ in right)
             theirs = sum(b for _, b in right)
-            measure = "precision / recall of reliable; reliable with err > 10"
             print(
-                f"| {name} | {len(part)} | {measure} | {precision} / {recall}; {bad} | - | "
+                f"| {name} | {len(part)} | precision / recall of reliable; reliable with err > 10 | "
+                f"{precision} / {recall}; {bad} | {c_precision} / {c_recall}; {c_bad} | "
                 f"{ours}/{len(part)} | {theirs}/{len(part)} | +{cost:.0%} |"
             )
         else:
