@@ -279,3 +279,27 @@ def test_retry_does_not_retry_what_options_cannot_fix():
     s = make_scene(seed=2, n_points=200)
     result = run(s.pts1, s.pts1.copy(), s.K1, retry=True)
     assert result.diagnosis.configuration == "degenerate" and result.diagnosis.attempts == ()
+
+
+def test_cli_retry_records_attempts_and_exit_code(tmp_path, rendered_pair):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    import cv2
+
+    cv2.imwrite(str(tmp_path / "a.png"), rendered_pair.image1)
+    cv2.imwrite(str(tmp_path / "b.png"), rendered_pair.image2)
+    K = rendered_pair.K
+    exe = Path(sys.executable).parent / "epipolar"
+    args = [str(exe), "analyze", str(tmp_path / "a.png"), str(tmp_path / "b.png")]
+    args += ["--K", f"{K[0, 0]},{K[1, 1]},{K[0, 2]},{K[1, 2]}", "--max-features", "150"]
+    once = subprocess.run([*args, "--json", str(tmp_path / "once.json")], capture_output=True, text=True)
+    assert once.returncode == 1, once.stderr
+    again = subprocess.run(
+        [*args, "--retry", "--json", str(tmp_path / "r.json")], capture_output=True, text=True
+    )
+    assert again.returncode == 0, again.stderr
+    assert "attempt 2 (features='sift'): reliable" in again.stdout
+    data = json.loads((tmp_path / "r.json").read_text())
+    assert [a["verdict"] for a in data["diagnosis"]["attempts"]] == ["weak", "reliable"]

@@ -51,6 +51,11 @@ def render(result: TwoViewResult) -> Group:
         pose.add_row("t", "  ".join(f"{v:+.5f}" for v in t))
         pose.add_row("points", f"{result.pose.num_valid} valid of {len(result.pose.points3d)} triangulated")
         parts.append(pose)
+    for k, attempt in enumerate(d.attempts, 1):
+        changes = ", ".join(f"{key}={value!r}" for key, value in attempt["changes"].items()) or "as given"
+        parts.append(
+            Text(f"attempt {k} ({changes}): {attempt['verdict']}, {attempt['configuration']}", style="dim")
+        )
     if d.actions:
         parts.append(Text("next: " + "\n      ".join(d.actions), style="yellow"))
     parts.append(

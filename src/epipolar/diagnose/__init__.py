@@ -6,8 +6,9 @@ F on the outliers (the second-motion check). Each check is a small function retu
 failed "fail" check makes the result unreliable, any failed "warn" check makes it weak. The checks,
 their options, defaults and sources are listed in docs/diagnosis.md.
 
-Modules: ``metrics`` (the numbers), ``evidence``, ``fit``, ``scene``, ``calibration``, ``matching``
-(the checks by family), ``decision`` (label, verdict, actions).
+Modules: ``metrics`` and ``camera_metrics`` (the numbers), ``evidence``, ``fit``, ``scene``,
+``calibration``, ``matching`` (the checks by family), ``decision`` (label, verdict, actions),
+``retry`` (the option change for ``analyze(..., retry=True)``).
 """
 
 from __future__ import annotations

@@ -1,0 +1,171 @@
+"""Metrics that need the cameras or the pose: pose uncertainty, calibration sanity, prior agreement."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from epipolar.camera import Camera
+from epipolar.diagnose.metrics import Inputs
+from epipolar.geometry import fundamental_from_essential, rotation_from_axis_angle, skew, to_homogeneous
+from epipolar.results import ModelFit
+
+
+def undistorted_pixels(inp: Inputs, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Undistorted pixels of the given rows in each camera's skew-free pinhole (as E was scored)."""
+    out = []
+    for cam, pts in ((inp.camera1, inp.matches.pts1), (inp.camera2, inp.matches.pts2)):
+        K = _skew_free(cam)
+        out.append(to_homogeneous(cam.normalize(pts[rows])) @ K[:2].T)
+    return out[0], out[1]
+
+
+def _skew_free(cam: Camera) -> np.ndarray:
+    K = np.array(cam.K, dtype=np.float64)
+    K[0, 1] = 0.0
+    return K
+
+
+def _signed_sampson(F: np.ndarray, x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
+    Fx1 = x1 @ F.T
+    Ftx2 = x2 @ F
+    den = np.sqrt(Fx1[:, 0] ** 2 + Fx1[:, 1] ** 2 + Ftx2[:, 0] ** 2 + Ftx2[:, 1] ** 2)
+    return np.sum(x2 * Fx1, axis=1) / np.maximum(den, 1e-300)
+
+
+def pose_uncertainty(inp: Inputs, distinct: np.ndarray) -> dict:
+    """First-order standard deviations (deg) of the rotation and translation direction.
+
+    Covariance ``sigma^2 (J^T J)^-1`` of the five pose parameters (a rotation increment and two
+    tangent directions of t) from the Jacobian of the signed Sampson distances (px) of the E
+    inliers, with sigma their RMS (Hartley & Zisserman 5.2, result 5.10). It grows as parallax,
+    inlier count or their spread shrink, which is what makes a translation direction untrustworthy.
+    """
+    out = {"rotation_std_deg": None, "translation_std_deg": None}
+    pose, fit = inp.pose, inp.models.get("E")
+    if not inp.calibrated or pose is None or fit is None or not fit.ok:
+        return out
+    rows = np.flatnonzero(fit.inliers & distinct)
+    if rows.size < 8:
+        return out
+    x1, x2 = (to_homogeneous(p) for p in undistorted_pixels(inp, rows))
+    K1, K2 = _skew_free(inp.camera1), _skew_free(inp.camera2)
+    R0, t0 = np.asarray(pose.R), np.asarray(pose.t) / np.linalg.norm(pose.t)
+    b1 = np.cross(t0, [1.0, 0, 0] if abs(t0[0]) < 0.9 else [0, 1.0, 0])
+    b1 /= np.linalg.norm(b1)
+    b2 = np.cross(t0, b1)
+
+    def residuals(p: np.ndarray) -> np.ndarray:
+        R = rotation_from_axis_angle(p[:3]) @ R0
+        t = t0 + p[3] * b1 + p[4] * b2
+        E = skew(t / np.linalg.norm(t)) @ R
+        return _signed_sampson(fundamental_from_essential(E, K1, K2), x1, x2)
+
+    r0 = residuals(np.zeros(5))
+    h = 1e-6
+    J = np.stack([(residuals(h * np.eye(5)[k]) - r0) / h for k in range(5)], axis=1)
+    sigma2 = float(np.sum(r0**2) / max(rows.size - 5, 1))
+    try:
+        cov = sigma2 * np.linalg.inv(J.T @ J)
+    except np.linalg.LinAlgError:
+        return {"rotation_std_deg": 180.0, "translation_std_deg": 180.0}
+    std = lambda block: float(np.degrees(np.sqrt(max(np.linalg.eigvalsh(block).max(), 0.0))))  # noqa: E731
+    out["rotation_std_deg"] = min(std(cov[:3, :3]), 180.0)
+    out["translation_std_deg"] = min(std(cov[3:, 3:]), 180.0)
+    return out
+
+
+def calibration_metrics(inp: Inputs, distinct: np.ndarray) -> dict:
+    """E-vs-F inliers, focal lengths implied by F, radial pattern of residuals, coordinate scale."""
+    out = {
+        "e_f_inlier_ratio": None,
+        "focal_from_F1": None,
+        "focal_from_F2": None,
+        "focal_error": None,
+        "essential_sv_ratio": None,
+        "radial_residual_correlation": None,
+        "point_spread_px": None,
+    }
+    m = inp.matches
+    if int(np.count_nonzero(distinct)):
+        pts = np.vstack([m.pts1[distinct], m.pts2[distinct]])
+        out["point_spread_px"] = float(np.median(np.abs(pts - np.median(pts, axis=0))))
+    F, E = inp.models.get("F"), inp.models.get("E")
+    if E is not None and F is not None and F.ok:
+        nf = int(np.count_nonzero(F.inliers & distinct))
+        out["e_f_inlier_ratio"] = int(np.count_nonzero(E.inliers & distinct)) / nf if nf else None
+    if inp.calibrated and F is not None and F.ok:
+        out.update(_focal_check(inp, F))
+    primary = inp.primary
+    if primary is not None and primary.ok:
+        # Residuals of the primary model on the looser F inliers: a rigid E cannot bend with the lens, so
+        # undistorted-by-mistake points show growing E residuals towards the border that F partly absorbs.
+        support = F.inliers if (F is not None and F.ok and primary is not F) else primary.inliers
+        keep = support & distinct & np.isfinite(primary.residuals)
+        if np.count_nonzero(keep) >= 20:
+            centre = (
+                np.asarray(inp.camera1.K)[:2, 2]
+                if inp.camera1 is not None
+                else (np.asarray(inp.size1) / 2 if inp.size1 else np.median(m.pts1[keep], axis=0))
+            )
+            radius = np.linalg.norm(m.pts1[keep] - centre, axis=1)
+            out["radial_residual_correlation"] = _spearman(radius, primary.residuals[keep])
+    return out
+
+
+def _focal_check(inp: Inputs, F: ModelFit) -> dict:
+    """Bougnoux's focal lengths from F with the cameras' principal points (PoseLib's implementation).
+
+    F was fitted on the input pixels, so a distorted lens or a wrong K both show up as a mismatch.
+    """
+    import poselib
+
+    out = {}
+    K1, K2 = np.asarray(inp.camera1.K), np.asarray(inp.camera2.K)
+    try:
+        c1, c2 = poselib.focals_from_fundamental(
+            np.asarray(F.matrix), K1[:2, 2].reshape(2, 1), K2[:2, 2].reshape(2, 1)
+        )
+        f1, f2 = float(c1.focal()), float(c2.focal())
+    except (RuntimeError, ValueError):  # PoseLib raises on a degenerate F
+        return out
+    if not (np.isfinite(f1) and np.isfinite(f2)) or f1 <= 0 or f2 <= 0:
+        return out
+    # Bougnoux's formula is unstable when the optical axes are (nearly) coplanar (Sturm 2001), the
+    # usual case of cameras looking at one object or driving forward; there K2^T F K1 stays an
+    # essential matrix for any focal. Its singular values say whether K can be right at all.
+    s = np.linalg.svd(K2.T @ np.asarray(F.matrix) @ K1, compute_uv=False)
+    out["essential_sv_ratio"] = float(s[1] / s[0]) if s[0] > 0 else None
+    k1, k2 = 0.5 * (K1[0, 0] + K1[1, 1]), 0.5 * (K2[0, 0] + K2[1, 1])
+    out["focal_from_F1"], out["focal_from_F2"] = f1, f2
+    out["focal_error"] = float(max(abs(np.log(f1 / k1)), abs(np.log(f2 / k2))))
+    return out
+
+
+def _spearman(a: np.ndarray, b: np.ndarray) -> float | None:
+    ra = np.argsort(np.argsort(a)).astype(np.float64)
+    rb = np.argsort(np.argsort(b)).astype(np.float64)
+    if ra.std() == 0 or rb.std() == 0:
+        return None
+    return float(np.corrcoef(ra, rb)[0, 1])
+
+
+def prior_metrics(inp: Inputs) -> dict:
+    """Angles (deg) between the estimated pose and the expected one, and its inverse (images swapped)."""
+    from epipolar.geometry import rotation_error_deg, translation_error_deg
+
+    out = {
+        "prior_rotation_error_deg": None,
+        "prior_translation_error_deg": None,
+        "prior_swapped_error_deg": None,
+    }
+    if inp.expected_pose is None or inp.pose is None:
+        return out
+    R0, t0 = inp.expected_pose
+    R, t = np.asarray(inp.pose.R), np.asarray(inp.pose.t)
+    out["prior_rotation_error_deg"] = rotation_error_deg(R, R0)
+    # The translation sign is fixed by cheirality, so a flipped direction is information here.
+    out["prior_translation_error_deg"] = translation_error_deg(t, t0, up_to_sign=False)
+    # Swapped images estimate the inverse motion: R0^T, -R0^T t0.
+    swapped = max(rotation_error_deg(R, R0.T), translation_error_deg(t, -R0.T @ t0, up_to_sign=False))
+    out["prior_swapped_error_deg"] = swapped
+    return out
