@@ -303,3 +303,29 @@ def test_cli_retry_records_attempts_and_exit_code(tmp_path, rendered_pair):
     assert "attempt 2 (features='sift'): reliable" in again.stdout
     data = json.loads((tmp_path / "r.json").read_text())
     assert [a["verdict"] for a in data["diagnosis"]["attempts"]] == ["weak", "reliable"]
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+@pytest.mark.parametrize(
+    ("kind", "calibrated", "configuration", "verdict"),
+    [
+        ("general", True, "calibrated", "reliable"),
+        ("general", False, "uncalibrated", "reliable"),
+        ("planar", True, "planar", "weak"),
+        ("planar", False, "planar_or_panoramic", "unreliable"),
+        ("rotation", True, "panoramic", "unreliable"),
+        ("rotation", False, "planar_or_panoramic", "unreliable"),
+    ],
+)
+def test_labels_over_seeds_with_noise_and_outliers(seed, kind, calibrated, configuration, verdict):
+    s = make_scene(
+        seed=seed,
+        n_points=300,
+        noise_px=0.5,
+        outlier_ratio=0.3,
+        planar=kind == "planar",
+        pure_rotation=kind == "rotation",
+    )
+    K1, K2 = (s.K1, s.K2) if calibrated else (None, None)
+    d = run(s.pts1, s.pts2, K1, K2).diagnosis
+    assert (d.configuration, d.verdict) == (configuration, verdict), [r.message for r in d.failed]
