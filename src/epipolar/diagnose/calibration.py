@@ -55,7 +55,7 @@ def focal(m: dict, calibrated: bool, planar: bool, opts: DiagnosisOptions) -> Re
     err = m.get("focal_error")
     if not calibrated or err is None or planar:
         why = "needs K and a non-planar F" if not planar else "F is ill-posed on a plane / rotation"
-        return Reason("focal", err, None, None, f"Skipped: {why}.", "warn")
+        return Reason("focal", None, None, None, f"Skipped: {why}.", "warn")
     limit = math.log1p(opts.max_focal_error)
     sv = m.get("essential_sv_ratio")
     # Fail only when K2^T F K1 is also far from an essential matrix: in the common near-degenerate
