@@ -85,8 +85,8 @@ class DiagnosisOptions:
     #: the shared pairs: planar scenes 0.7-2.9 %, the 3D scenes 4-48 % (docs/benchmarks.md).
     max_off_plane_share: float = 0.035
     off_plane_factor: float = 3.0
-    #: ORB-SLAM's score ratio ``S_H / (S_H + S_F)`` is reported (its 0.40-0.45 bound assumes its own
-    #: two-image transfer scores, so it is a metric here, not a gate).
+    #: (ORB-SLAM's score ratio ``S_H / (S_H + S_F)`` is reported as a metric, not a gate: its 0.40-0.45
+    #: bound assumes ORB-SLAM's two-image transfer scores.)
     #: ``s1 / s3 - 1`` of ``K2^-1 H K1`` under this means a rotation-only camera (about the parallax
     #: in radians, so 0.035 is two degrees).
     max_rotation_homography_deviation: float = 0.035
