@@ -95,7 +95,7 @@ def diagnose(
         h = scene.homography(metrics, calibrated, opts)
         reasons.append(h)
         if opts.extra_checks:
-            reasons += [fit.coverage(metrics, opts), scene.rotation_only(metrics, h.passed is False, opts)]
+            reasons += [fit.coverage(metrics, opts), scene.rotation_only(metrics, opts)]
         reasons += [scene.cheirality(metrics, calibrated, opts), scene.parallax(metrics, calibrated, opts)]
         if opts.extra_checks:
             reasons += [

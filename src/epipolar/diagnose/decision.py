@@ -56,6 +56,8 @@ def configuration(by_check: dict[str, Reason], metrics: dict, calibrated: bool) 
     if any(r is not None and r.passed is False and r.severity == "fail" for r in hard):
         # Enough matches, but no model explains more of them than chance would: different scenes.
         return "no_overlap"
+    if calibrated and failed("rotation_only"):
+        return "panoramic"
     if failed("homography"):
         if (
             not calibrated

@@ -55,11 +55,17 @@ def homography(m: dict, calibrated: bool, opts: DiagnosisOptions) -> Reason:
     )
 
 
-def rotation_only(m: dict, h_failed: bool, opts: DiagnosisOptions) -> Reason:
-    """Calibrated and H explains the matches: is ``K2^-1 H K1`` a rotation (a panorama)?"""
+def rotation_only(m: dict, opts: DiagnosisOptions) -> Reason:
+    """Calibrated and H keeps most inliers: is ``K2^-1 H K1`` a rotation (a panorama)?
+
+    Asked whenever H keeps more than ``max_h_inlier_ratio`` of the inliers, even when points off H
+    made the homography check pass: a rotating camera's few off-H inliers are wrong matches.
+    """
     dev, parallax = m.get("rotation_homography_deviation"), m.get("parallax_deg")
-    if not h_failed or dev is None:
-        why = "the matches are not explained by a homography" if not h_failed else "needs K and a homography"
+    ratio = m.get("h_inlier_ratio")
+    explains = ratio is not None and ratio > opts.max_h_inlier_ratio
+    if not explains or dev is None:
+        why = "H keeps too few of the inliers" if not explains else "needs K and a homography"
         return Reason("rotation_only", dev, opts.max_rotation_homography_deviation, None, f"Skipped: {why}.")
     tstd = m.get("translation_std_deg")
     # Rotation-only: H is K2 R K1^-1 itself, or the E pose has no parallax / no determined translation.
