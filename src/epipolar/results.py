@@ -232,8 +232,9 @@ class Reason:
         value: the measured value (None when the check was skipped).
         threshold: the value it was compared with (None when not applicable).
         passed: True, False, or None when the check was skipped (e.g. it needs K).
-        message: one sentence a person can act on.
-        severity: "fail" (makes the result unreliable) or "warn" (makes it weak) when not passed.
+        message: one sentence a person can act on (for a skipped check: why it was skipped).
+        severity: when not passed: "fail" (makes the result unreliable), "warn" (makes it weak) or
+            "info" (worth knowing, no effect on the verdict).
     """
 
     check: str
@@ -243,10 +244,16 @@ class Reason:
     message: str
     severity: str = "fail"
 
+    @property
+    def status(self) -> str:
+        """ "passed", "failed" or "skipped" (a skipped check neither passed nor failed)."""
+        return {True: "passed", False: "failed", None: "skipped"}[self.passed]
+
     def to_dict(self) -> dict[str, Any]:
         return jsonify(
             {
                 "check": self.check,
+                "status": self.status,
                 "value": self.value,
                 "threshold": self.threshold,
                 "passed": self.passed,
@@ -267,6 +274,8 @@ class Diagnosis:
         metrics: named numbers the checks used.
         reasons: every check run, passed or not, in order.
         actions: what to try next, most useful first.
+        attempts: with ``analyze(..., retry=True)``, one summary per attempt (the option changes, verdict,
+            configuration and failed checks), first attempt first; empty otherwise.
     """
 
     verdict: str
@@ -274,10 +283,30 @@ class Diagnosis:
     metrics: dict[str, float | int | None]
     reasons: tuple[Reason, ...]
     actions: tuple[str, ...]
+    attempts: tuple[dict[str, Any], ...] = ()
+
+    def summary(self, changes: dict[str, Any]) -> dict[str, Any]:
+        """One attempt in a line: the option changes that produced it and what it concluded."""
+        return jsonify(
+            {
+                "changes": changes,
+                "verdict": self.verdict,
+                "configuration": self.configuration,
+                "failed": [r.check for r in self.failed],
+            }
+        )
 
     @property
     def failed(self) -> tuple[Reason, ...]:
         return tuple(r for r in self.reasons if r.passed is False)
+
+    @property
+    def skipped(self) -> tuple[Reason, ...]:
+        return tuple(r for r in self.reasons if r.passed is None)
+
+    def reason(self, check: str) -> Reason | None:
+        """The reason of one check by name (None when it did not run)."""
+        return next((r for r in self.reasons if r.check == check), None)
 
     def to_dict(self) -> dict[str, Any]:
         return jsonify(
@@ -287,6 +316,7 @@ class Diagnosis:
                 "metrics": self.metrics,
                 "reasons": [r.to_dict() for r in self.reasons],
                 "actions": list(self.actions),
+                "attempts": list(self.attempts),
             }
         )
 

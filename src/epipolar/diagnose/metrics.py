@@ -1,0 +1,250 @@
+"""The named numbers behind the checks, computed once from what earlier steps stored.
+
+Counts are over distinct correspondences: a repeated match (user input, or two keypoints at one spot)
+would otherwise let a handful of random pairs pass the inlier gates. Every value is JSON-ready (None
+where it cannot be computed).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from epipolar.camera import Camera
+from epipolar.config import DiagnosisOptions
+from epipolar.features import first_occurrences
+from epipolar.results import Matches, ModelFit, Pose
+
+#: ORB-SLAM's model-selection scores (Mur-Artal et al. 2015, sec. IV): chi-square 95 % cut-offs for one
+#: (F) and two (H) degrees of freedom, and the same per-point reward for both models.
+CHI2_F = 3.841
+CHI2_H = 5.991
+
+
+@dataclass(frozen=True)
+class Inputs:
+    """Everything the checks may read besides the options.
+
+    Attributes:
+        matches, models, pose: as ``analyze`` stored them.
+        camera1, camera2: the cameras (None when uncalibrated).
+        size1, size2: (width, height) of the images (None: the points' bounding box stands in).
+        expected_pose: prior ``cam2_from_cam1`` (R (3, 3), t (3,)), or None.
+    """
+
+    matches: Matches
+    models: Mapping[str, ModelFit]
+    pose: Pose | None
+    camera1: Camera | None = None
+    camera2: Camera | None = None
+    size1: tuple[int, int] | None = None
+    size2: tuple[int, int] | None = None
+    expected_pose: tuple[np.ndarray, np.ndarray] | None = None
+
+    @property
+    def calibrated(self) -> bool:
+        return self.camera1 is not None and self.camera2 is not None
+
+    @property
+    def primary(self) -> ModelFit | None:
+        return self.models.get("E") or self.models.get("F")
+
+
+def distinct_mask(matches: Matches) -> np.ndarray:
+    """(N,) bool, True on the first row of each distinct correspondence."""
+    mask = np.zeros(len(matches), dtype=bool)
+    mask[first_occurrences(matches.pts1, matches.pts2)] = True
+    return mask
+
+
+def basic_metrics(inp: Inputs, distinct: np.ndarray) -> dict:
+    """Counts, inlier ratio, residual percentiles, H-vs-F ratio, cheirality, parallax, flow."""
+    matches, models, pose, primary = inp.matches, inp.models, inp.pose, inp.primary
+    num_distinct = int(np.count_nonzero(distinct))
+    num_inliers = 0 if primary is None else int(np.count_nonzero(primary.inliers & distinct))
+    flow = np.linalg.norm((matches.pts2 - matches.pts1)[distinct], axis=1)
+    m: dict = {
+        "num_keypoints1": matches.counts.get("keypoints1"),
+        "num_keypoints2": matches.counts.get("keypoints2"),
+        "num_matches": num_distinct,
+        "num_duplicate_matches": len(matches) - num_distinct,
+        "model": None if primary is None else primary.kind,
+        "num_inliers": num_inliers,
+        "inlier_ratio": num_inliers / num_distinct if num_distinct else 0.0,
+        "median_sampson_px": None,
+        "p90_sampson_px": None,
+        "num_inliers_F": _count(models.get("F"), distinct),
+        "num_inliers_E": _count(models.get("E"), distinct),
+        "num_inliers_H": _count(models.get("H"), distinct),
+        "h_inlier_ratio": None,
+        "in_front_share": None,
+        "median_triangulation_angle_deg": None,
+        "parallax_deg": None,
+        "median_flow_px": float(np.median(flow)) if num_distinct else None,
+    }
+    if num_inliers:
+        residuals = primary.residuals[primary.inliers & distinct]
+        m["median_sampson_px"] = float(np.median(residuals))
+        m["p90_sampson_px"] = float(np.percentile(residuals, 90))
+        if m["num_inliers_H"] is not None:
+            m["h_inlier_ratio"] = m["num_inliers_H"] / num_inliers
+    if pose is not None and len(pose.in_front):
+        # A point whose rays meet at less than the angle the inlier threshold subtends has its depth
+        # sign set by noise (far points, or near the epipole in forward motion): cheirality counts the rest.
+        floor = 0.0
+        if inp.calibrated and primary is not None:
+            focal = min(float(np.mean(np.diag(np.asarray(c.K))[:2])) for c in (inp.camera1, inp.camera2))
+            floor = float(np.degrees(primary.threshold_px / focal))
+        decided = pose.angles_deg >= floor
+        m["in_front_share"] = (
+            float(np.mean(pose.in_front[decided]))
+            if decided.any()
+            else pose.num_in_front / len(pose.in_front)
+        )
+        if pose.num_in_front:
+            angles = np.sort(pose.angles_deg[pose.in_front])[::-1]
+            m["median_triangulation_angle_deg"] = float(np.median(angles))
+            # ORB-SLAM's initializer (Initializer::CheckRT) takes the 50th-largest parallax of the
+            # points in front: a few dozen well-triangulated points fix the translation direction.
+            m["parallax_deg"] = float(angles[min(50, angles.size - 1)])
+    return m
+
+
+def _count(fit: ModelFit | None, distinct: np.ndarray) -> int | None:
+    return None if fit is None else int(np.count_nonzero(fit.inliers & distinct))
+
+
+def model_scores(inp: Inputs, distinct: np.ndarray) -> dict:
+    """ORB-SLAM's H-vs-F score ratio ``S_H / (S_H + S_F)`` on the stored residuals.
+
+    Each point scores ``CHI2_H - (r / sigma)^2`` for a model when ``(r / sigma)^2`` is under the model's
+    cut-off (one-dof Sampson distance for F / E, the two-dof homography Sampson distance for H); sigma is
+    the noise level for which the 95 % one-dof cut-off is the inlier threshold, ``threshold / 1.96``.
+    """
+    primary, H = inp.primary, inp.models.get("H")
+    out = {"h_score_ratio": None}
+    if primary is None or H is None or not primary.ok or not H.ok:
+        return out
+    sigma2 = primary.threshold_px**2 / CHI2_F
+    rf = primary.residuals[distinct] ** 2 / sigma2
+    rh = H.residuals[distinct] ** 2 / sigma2
+    s_f = float(np.sum(np.where(rf < CHI2_F, CHI2_H - rf, 0.0)))
+    s_h = float(np.sum(np.where(rh < CHI2_H, CHI2_H - rh, 0.0)))
+    if s_f + s_h > 0:
+        out["h_score_ratio"] = s_h / (s_f + s_h)
+    return out
+
+
+def off_plane_metrics(inp: Inputs, distinct: np.ndarray, opts: DiagnosisOptions) -> dict:
+    """Primary-model inliers that H misses by far: the parallax a plane (or a rotation) cannot explain."""
+    primary, H = inp.primary, inp.models.get("H")
+    out = {"off_plane_inliers": None, "off_plane_share": None}
+    if primary is None or H is None or not primary.ok or not H.ok:
+        return out
+    inliers = primary.inliers & distinct
+    off = inliers & (H.residuals > opts.off_plane_factor * H.threshold_px)
+    out["off_plane_inliers"] = int(np.count_nonzero(off))
+    n = int(np.count_nonzero(inliers))
+    out["off_plane_share"] = out["off_plane_inliers"] / n if n else None
+    return out
+
+
+def rotation_homography_deviation(inp: Inputs) -> float | None:
+    """How far ``K2^-1 H K1`` is from a rotation: ``s1 / s3 - 1`` of its singular values.
+
+    A rotation-only camera gives ``H = K2 R K1^-1`` exactly (H&Z 8.4.2), so the deviation is 0 up to
+    noise; a plane at distance d seen after a translation t gives about ``|t| / d``, the parallax in
+    radians.
+    """
+    H = inp.models.get("H")
+    if not inp.calibrated or H is None or not H.ok:
+        return None
+    M = np.linalg.inv(np.asarray(inp.camera2.K)) @ np.asarray(H.matrix) @ np.asarray(inp.camera1.K)
+    s = np.linalg.svd(M, compute_uv=False)
+    return float(s[0] / s[2] - 1.0) if s[2] > 0 else None
+
+
+def coverage(pts: np.ndarray, size: tuple[int, int] | None, grid: int) -> tuple[float | None, float | None]:
+    """(grid occupancy, convex-hull area share) of points in an image of ``size`` (width, height)."""
+    if len(pts) < 3:
+        return (None, None) if len(pts) == 0 else (1.0 / grid**2, 0.0)
+    if size is None:
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+    else:
+        lo, hi = np.zeros(2), np.asarray(size, dtype=np.float64)
+    extent = np.maximum(hi - lo, 1e-9)
+    cells = np.clip(((pts - lo) / extent * grid).astype(np.int64), 0, grid - 1)
+    occupancy = len(np.unique(cells[:, 0] * grid + cells[:, 1])) / grid**2
+    hull = cv2.convexHull(pts.astype(np.float32))
+    return occupancy, float(cv2.contourArea(hull)) / float(extent[0] * extent[1])
+
+
+def spatial_metrics(inp: Inputs, distinct: np.ndarray, opts: DiagnosisOptions) -> dict:
+    primary = inp.primary
+    out = {"grid_coverage1": None, "grid_coverage2": None, "hull_area_share1": None, "hull_area_share2": None}
+    if primary is None or not primary.ok:
+        return out
+    keep = primary.inliers & distinct
+    for k, (pts, size) in enumerate(((inp.matches.pts1, inp.size1), (inp.matches.pts2, inp.size2)), 1):
+        out[f"grid_coverage{k}"], out[f"hull_area_share{k}"] = coverage(pts[keep], size, opts.coverage_grid)
+    return out
+
+
+def motion_metrics(inp: Inputs, distinct: np.ndarray, opts: DiagnosisOptions) -> dict:
+    """Stationary matches, overall and in the image border (COLMAP's watermark test region)."""
+    m = inp.matches
+    flow = np.linalg.norm(m.pts2 - m.pts1, axis=1)[distinct]
+    out = {"stationary_share": None, "border_matches": 0, "border_stationary_share": None}
+    if flow.size == 0:
+        return out
+    stationary = flow <= opts.stationary_max_px
+    out["stationary_share"] = float(np.mean(stationary))
+    pts = m.pts1[distinct]
+    size = inp.size1 or tuple(np.max(pts, axis=0) + 1)
+    b = opts.watermark_border * np.asarray(size, dtype=np.float64)
+    border = np.any((pts < b) | (pts > np.asarray(size) - b), axis=1)
+    out["border_matches"] = int(np.count_nonzero(border))
+    if border.any():
+        out["border_stationary_share"] = float(np.mean(stationary[border]))
+    return out
+
+
+def matching_metrics(inp: Inputs, distinct: np.ndarray) -> dict:
+    """Many-to-one share (several matches onto one keypoint of image 2) and ambiguous ratio-test share."""
+    m = inp.matches
+    out = {"many_to_one_share": None, "ambiguous_share": None}
+    n = int(np.count_nonzero(distinct))
+    if n == 0:
+        return out
+    idx2 = m.indices[distinct, 1]
+    known = idx2 >= 0
+    if known.any():
+        _, inverse, counts = np.unique(idx2[known], return_inverse=True, return_counts=True)
+        out["many_to_one_share"] = float(np.mean(counts[inverse] > 1))
+    ratios = m.ratios[distinct]
+    if np.isfinite(ratios).any():
+        # Lowe (2004, fig. 11): past 0.8 most matches are wrong; just under it they are a coin toss.
+        out["ambiguous_share"] = float(np.mean(ratios[np.isfinite(ratios)] > 0.7))
+    return out
+
+
+def compute_metrics(inp: Inputs, opts: DiagnosisOptions) -> dict:
+    """Every metric the checks read; the extra families only when ``opts.extra_checks``."""
+    from epipolar.diagnose.camera_metrics import calibration_metrics, pose_uncertainty, prior_metrics
+
+    distinct = distinct_mask(inp.matches)
+    metrics = basic_metrics(inp, distinct)
+    metrics.update(off_plane_metrics(inp, distinct, opts))
+    if opts.extra_checks:
+        metrics.update(model_scores(inp, distinct))
+        metrics["rotation_homography_deviation"] = rotation_homography_deviation(inp)
+        metrics.update(spatial_metrics(inp, distinct, opts))
+        metrics.update(motion_metrics(inp, distinct, opts))
+        metrics.update(matching_metrics(inp, distinct))
+        metrics.update(pose_uncertainty(inp, distinct))
+        metrics.update(calibration_metrics(inp, distinct))
+        metrics.update(prior_metrics(inp))
+    return metrics
