@@ -1,0 +1,432 @@
+"""Relative pose and fundamental matrix estimators on fixed matches, and the default pipeline.
+
+Protocol (docs/BENCHMARKS.md of the project brief): images downscaled so the longer side is 1024 px
+(K scaled to match), OpenCV SIFT 4000, brute-force L2 + ratio 0.8; the same matches go to every
+estimator; threshold 1 px at that working resolution; error = max(rotation, translation direction)
+in degrees, a failure counts as 180; AUC at 5 / 10 / 20 deg; ms / pair times the estimator only.
+
+Tables:
+1. fixed matches on Strecha fountain-P11 (gaps 1-4, 34 pairs) and KITTI sequence 1 (every 5th frame,
+   gaps 1/3/5/8, 39 pairs): the guide's recipe (``findEssentialMat`` RANSAC + ``recoverPose``),
+   OpenCV USAC_MAGSAC / USAC_ACCURATE (+ ``recoverPose``), PoseLib with its defaults, pycolmap
+   ``estimate_essential_matrix`` and ``epipolar.estimate_pose``;
+2. the ScanNet sample (hard pairs, everyone fails): how often each estimator returns something
+   confidently wrong (error > 10 deg with >= 50 inliers), and how many of those our result flags;
+3. F without intrinsics on kusvod2: median symmetric epipolar distance of the hand-verified points
+   (``_vpts.mat``) under each estimator's F;
+4. the whole default pipeline (``epipolar.analyze`` with no options) against the guide's pipeline,
+   rows from benchmarks/pipeline.py.
+
+    .venv/bin/python benchmarks/pose.py [--data ../shared/data] [--tables fixed scannet fundamental pipeline]
+
+Features and matches are cached under benchmarks/.cache/ (git-ignored), so a rerun times only the
+estimators. pycolmap is a benchmark-only dependency (``pip install -e '.[bench]'``); its rows are
+skipped when it is missing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+import epipolar
+from epipolar.bench.datasets import PosePair, kitti_pairs, scannet_pairs, strecha_pairs
+from epipolar.bench.metrics import pose_auc
+from epipolar.camera import Camera
+from epipolar.features import detect, match
+from epipolar.geometry import pose_error_deg, symmetric_epipolar_distance
+from epipolar.io.images import to_gray
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import pipeline  # noqa: E402  (the sibling benchmark: the guide's pipeline and analyze rows)
+
+try:
+    import pycolmap
+except ImportError:  # benchmark-only dependency
+    pycolmap = None
+
+DEFAULT_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+CACHE = Path(__file__).resolve().parent / ".cache"
+WORKING_SIDE = 1024
+SIFT_FEATURES = 4000
+RATIO = 0.8
+THRESHOLD_PX = 1.0
+#: "Confidently wrong" on ScanNet: a pose this far off that still has this many inliers.
+WRONG_DEG, CONFIDENT_INLIERS = 10.0, 50
+
+
+# ----------------------------------------------------------------------------------------------
+# Fixed matches, cached on disk
+
+
+@dataclass(frozen=True)
+class FixedPair:
+    """Matches of one pair at working resolution with the cameras scaled to it."""
+
+    name: str
+    pts1: np.ndarray
+    pts2: np.ndarray
+    camera1: Camera
+    camera2: Camera
+    R: np.ndarray | None = None
+    t: np.ndarray | None = None
+
+
+def _working(path: Path) -> tuple[np.ndarray, tuple[float, float]]:
+    gray = to_gray(cv2.imread(str(path), cv2.IMREAD_UNCHANGED))
+    longer = max(gray.shape)
+    if longer <= WORKING_SIDE:
+        return gray, (1.0, 1.0)
+    s = WORKING_SIDE / longer
+    size = (round(gray.shape[1] * s), round(gray.shape[0] * s))
+    small = cv2.resize(gray, size, interpolation=cv2.INTER_AREA)
+    return small, (size[0] / gray.shape[1], size[1] / gray.shape[0])
+
+
+def _key(*parts: object) -> str:
+    text = "|".join(str(p) for p in (*parts, WORKING_SIDE, SIFT_FEATURES, RATIO, cv2.__version__))
+    return hashlib.sha1(text.encode()).hexdigest()[:16]
+
+
+def _features(path: Path):
+    """SIFT features at working resolution (points in working pixels) and the scale, cached."""
+    file = CACHE / f"feat-{_key(path.resolve())}.npz"
+    if file.exists():
+        data = np.load(file)
+        feats = epipolar.features.Features(
+            data["pts"], data["descriptors"], data["responses"], data["sizes"], "sift"
+        )
+        return feats, tuple(data["scale"])
+    gray, scale = _working(path)
+    feats = detect(gray, "sift", SIFT_FEATURES)
+    CACHE.mkdir(exist_ok=True)
+    np.savez(
+        file,
+        pts=feats.pts,
+        descriptors=feats.descriptors,
+        responses=feats.responses,
+        sizes=feats.sizes,
+        scale=np.array(scale),
+    )
+    return feats, scale
+
+
+def fixed_matches(path1: Path, path2: Path) -> tuple[np.ndarray, np.ndarray, tuple, tuple]:
+    """Ratio-test SIFT matches at working resolution, cached; also both images' scales."""
+    file = CACHE / f"match-{_key(path1.resolve(), path2.resolve())}.npz"
+    f1, s1 = _features(path1)
+    f2, s2 = _features(path2)
+    if file.exists():
+        data = np.load(file)
+        return data["pts1"], data["pts2"], s1, s2
+    found = match(f1, f2, ratio=RATIO)
+    np.savez(file, pts1=found.pts1, pts2=found.pts2)
+    return np.array(found.pts1), np.array(found.pts2), s1, s2
+
+
+def fixed_pose_pairs(pairs: list[PosePair]) -> list[FixedPair]:
+    out = []
+    for pair in pairs:
+        pts1, pts2, s1, s2 = fixed_matches(pair.image1, pair.image2)
+        out.append(
+            FixedPair(
+                pair.name, pts1, pts2, pair.camera1.scaled(*s1), pair.camera2.scaled(*s2), pair.R, pair.t
+            )
+        )
+    return out
+
+
+# ----------------------------------------------------------------------------------------------
+# Relative pose estimators: (pts1, pts2, K1, K2) -> (R, t, inlier count) or None
+
+
+def _one_k_or_normalized(pts1, pts2, K1, K2):
+    """OpenCV's findEssentialMat takes one K: pass pixels with it, or normalized points for two."""
+    if np.allclose(K1, K2):
+        return pts1, pts2, K1, THRESHOLD_PX
+    n1 = cv2.undistortPoints(pts1.reshape(-1, 1, 2), K1, None).reshape(-1, 2)
+    n2 = cv2.undistortPoints(pts2.reshape(-1, 1, 2), K2, None).reshape(-1, 2)
+    focal = (K1[0, 0] + K1[1, 1] + K2[0, 0] + K2[1, 1]) / 4
+    return n1, n2, np.eye(3), THRESHOLD_PX / focal
+
+
+def opencv_recipe(method: int, confidence: float = 0.999):
+    def run(pts1, pts2, K1, K2):
+        a, b, K, threshold = _one_k_or_normalized(pts1, pts2, K1, K2)
+        cv2.setRNGSeed(0)
+        try:
+            E, mask = cv2.findEssentialMat(a, b, K, method, confidence, threshold)
+            if E is None or E.shape[0] < 3:
+                return None
+            _, R, t, mask = cv2.recoverPose(E[:3], a, b, K, mask=mask)
+        except cv2.error:
+            return None
+        return R, t.ravel(), int(np.count_nonzero(mask))
+
+    return run
+
+
+def _pinhole(K):
+    return {"model": "PINHOLE", "width": 0, "height": 0, "params": [K[0, 0], K[1, 1], K[0, 2], K[1, 2]]}
+
+
+def poselib_defaults(pts1, pts2, K1, K2):
+    import poselib
+
+    pose, info = poselib.estimate_relative_pose(
+        pts1, pts2, _pinhole(K1), _pinhole(K2), {"max_epipolar_error": THRESHOLD_PX}, {}
+    )
+    if info.get("num_inliers", 0) == 0:
+        return None
+    return pose.R, pose.t, int(info["num_inliers"])
+
+
+def _colmap_camera(K, width, height):
+    return pycolmap.Camera(
+        model="PINHOLE",
+        width=width,
+        height=height,
+        # COLMAP puts pixel centres at 0.5: shift the principal point and the points alike.
+        params=[K[0, 0], K[1, 1], K[0, 2] + 0.5, K[1, 2] + 0.5],
+    )
+
+
+def pycolmap_essential(pts1, pts2, K1, K2):
+    options = pycolmap.RANSACOptions(max_error=THRESHOLD_PX, random_seed=0)
+    w, h = 2 * int(K1[0, 2] + 1), 2 * int(K1[1, 2] + 1)
+    result = pycolmap.estimate_essential_matrix(
+        pts1 + 0.5, pts2 + 0.5, _colmap_camera(K1, w, h), _colmap_camera(K2, w, h), options
+    )
+    if result is None:
+        return None
+    pose = result["cam2_from_cam1"]
+    return pose.rotation.matrix(), pose.translation, int(result["num_inliers"])
+
+
+def ours(pts1, pts2, K1, K2):
+    result = epipolar.estimate_pose(pts1, pts2, K1, K2, threshold=THRESHOLD_PX)
+    if not result.ok:
+        return None
+    return result.R, result.t, result.num_inliers
+
+
+def pose_estimators() -> dict[str, Callable]:
+    out = {
+        "OpenCV `findEssentialMat` RANSAC + `recoverPose` (the guide's recipe)": opencv_recipe(cv2.RANSAC),
+        "OpenCV USAC_MAGSAC + `recoverPose`": opencv_recipe(cv2.USAC_MAGSAC),
+        "OpenCV USAC_ACCURATE + `recoverPose`": opencv_recipe(cv2.USAC_ACCURATE),
+        "PoseLib `estimate_relative_pose` (defaults)": poselib_defaults,
+    }
+    if pycolmap is not None:
+        out["pycolmap `estimate_essential_matrix`"] = pycolmap_essential
+    out["epipolar `estimate_pose` (ours)"] = ours
+    return out
+
+
+def evaluate_pose(pairs: list[FixedPair], estimator: Callable, repeats: int = 1):
+    """Errors (deg), inlier counts and mean seconds per pair of one estimator."""
+    errors, inliers, seconds = [], [], 0.0
+    for pair in pairs:
+        K1, K2 = np.asarray(pair.camera1.K), np.asarray(pair.camera2.K)
+        start = time.perf_counter()
+        for _ in range(repeats):
+            found = estimator(pair.pts1, pair.pts2, K1, K2)
+        seconds += (time.perf_counter() - start) / repeats
+        if found is None:
+            errors.append(180.0)
+            inliers.append(0)
+        else:
+            errors.append(pose_error_deg(np.asarray(found[0]), np.ravel(found[1]), pair.R, pair.t))
+            inliers.append(found[2])
+    return np.array(errors), np.array(inliers), seconds / max(len(pairs), 1)
+
+
+def fixed_table(sets: dict[str, list[FixedPair]], repeats: int) -> None:
+    print("| set (pairs) | estimator | AUC@5 | AUC@10 | AUC@20 | median err (deg) | ms / pair |")
+    print("|---|---|---|---|---|---|---|")
+    for name, pairs in sets.items():
+        for label, estimator in pose_estimators().items():
+            errors, _, seconds = evaluate_pose(pairs, estimator, repeats)
+            auc = pose_auc(errors)
+            print(
+                f"| {name} ({len(pairs)}) | {label} | {auc[0]:.1f} | {auc[1]:.1f} | {auc[2]:.1f} | "
+                f"{np.median(errors):.2f} | {1000 * seconds:.1f} |",
+                flush=True,
+            )
+
+
+def scannet_table(pairs: list[FixedPair]) -> None:
+    print(
+        f"| estimator | AUC@5 | AUC@20 | error < {WRONG_DEG:g} deg | confidently wrong "
+        f"(error > {WRONG_DEG:g} deg, >= {CONFIDENT_INLIERS} inliers) | ms / pair |"
+    )
+    print("|---|---|---|---|---|---|")
+    for label, estimator in pose_estimators().items():
+        errors, inliers, seconds = evaluate_pose(pairs, estimator)
+        auc = pose_auc(errors)
+        wrong = int(np.count_nonzero((errors > WRONG_DEG) & (inliers >= CONFIDENT_INLIERS)))
+        print(
+            f"| {label} | {auc[0]:.1f} | {auc[2]:.1f} | {int(np.count_nonzero(errors < WRONG_DEG))} "
+            f"| {wrong} / {len(pairs)} | {1000 * seconds:.1f} |",
+            flush=True,
+        )
+    flags = scannet_flags(pairs)
+    print()
+    print(flags)
+
+
+def scannet_flags(pairs: list[FixedPair]) -> str:
+    """What our result says about the pairs: how many are ok, and among those how many are wrong."""
+    wrong_unflagged = flagged = total_wrong = 0
+    for pair in pairs:
+        result = epipolar.estimate_pose(
+            pair.pts1, pair.pts2, pair.camera1.K, pair.camera2.K, threshold=THRESHOLD_PX
+        )
+        error = 180.0 if not result.ok else pose_error_deg(result.R, result.t, pair.R, pair.t)
+        if error > WRONG_DEG:
+            total_wrong += 1
+            if result.ok and not result.warnings:
+                wrong_unflagged += 1
+            else:
+                flagged += 1
+    return (
+        f"ours on ScanNet: {total_wrong} / {len(pairs)} pairs off by > {WRONG_DEG:g} deg; "
+        f"{flagged} of them flagged (ok False or a warning), {wrong_unflagged} returned without a flag."
+    )
+
+
+# ----------------------------------------------------------------------------------------------
+# Fundamental matrix on kusvod2
+
+
+def kusvod2_pairs(root: Path) -> list[tuple[str, np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
+    """(name, pts1, pts2 SIFT matches at full res, verified pts1, verified pts2)."""
+    from scipy.io import loadmat
+
+    out = []
+    for vpts in sorted(root.glob("*_vpts.mat")):
+        name = vpts.name[: -len("_vpts.mat")]
+        image_a, image_b = (next(root.glob(f"{name}{s}.*")) for s in "AB")
+        pts1, pts2, s1, s2 = fixed_matches(image_a, image_b)
+        assert s1 == (1.0, 1.0) and s2 == (1.0, 1.0), "kusvod2 images are smaller than the working side"
+        raw = loadmat(vpts, squeeze_me=True, struct_as_record=False)["validation"].pts
+        va = (raw[0:2] / raw[2]).T
+        vb = (raw[3:5] / raw[5]).T
+        out.append((name, pts1, pts2, va, vb))
+    return out
+
+
+def _cv_fundamental(method: int, confidence: float = 0.99):
+    def run(pts1, pts2):
+        cv2.setRNGSeed(0)
+        try:
+            F, _ = cv2.findFundamentalMat(pts1, pts2, method, THRESHOLD_PX, confidence)
+        except cv2.error:
+            return None
+        return None if F is None else F[:3]
+
+    return run
+
+
+def _poselib_fundamental(pts1, pts2):
+    import poselib
+
+    F, info = poselib.estimate_fundamental(pts1, pts2, {"max_epipolar_error": THRESHOLD_PX}, {})
+    return F if info.get("num_inliers", 0) else None
+
+
+def _pycolmap_fundamental(pts1, pts2):
+    options = pycolmap.RANSACOptions(max_error=THRESHOLD_PX, random_seed=0)
+    result = pycolmap.estimate_fundamental_matrix(pts1 + 0.5, pts2 + 0.5, options)
+    if result is None:
+        return None
+    # F of 0.5-shifted points: x2'^T F x1' with x' = x + 0.5 -> F_opencv = T^T F T.
+    T = np.array([[1.0, 0, 0.5], [0, 1, 0.5], [0, 0, 1]])
+    return T.T @ result["F"] @ T
+
+
+def _ours_fundamental(pts1, pts2):
+    result = epipolar.estimate_fundamental(pts1, pts2, threshold=THRESHOLD_PX)
+    return result.F if result.ok else None
+
+
+def fundamental_table(root: Path, repeats: int) -> None:
+    estimators = {
+        "OpenCV `findFundamentalMat` RANSAC (the guide's recipe)": _cv_fundamental(cv2.FM_RANSAC),
+        "OpenCV USAC_MAGSAC": _cv_fundamental(cv2.USAC_MAGSAC),
+        "OpenCV USAC_ACCURATE": _cv_fundamental(cv2.USAC_ACCURATE),
+        "PoseLib `estimate_fundamental` (defaults)": _poselib_fundamental,
+    }
+    if pycolmap is not None:
+        estimators["pycolmap `estimate_fundamental_matrix`"] = _pycolmap_fundamental
+    estimators["epipolar `estimate_fundamental` (ours)"] = _ours_fundamental
+    pairs = kusvod2_pairs(root)
+    names = [p[0] for p in pairs]
+    print(
+        "| estimator | "
+        + " | ".join(f"{n} ({len(p[1])} m)" for n, p in zip(names, pairs, strict=True))
+        + " | mean | ms / pair |"
+    )
+    print("|---" * (len(names) + 3) + "|")
+    for label, estimator in estimators.items():
+        cells, seconds = [], 0.0
+        for _, pts1, pts2, va, vb in pairs:
+            start = time.perf_counter()
+            for _ in range(repeats):
+                F = estimator(pts1, pts2)
+            seconds += (time.perf_counter() - start) / repeats
+            cells.append(np.inf if F is None else float(np.median(symmetric_epipolar_distance(F, va, vb))))
+        mean = float(np.mean(cells))
+        print(
+            f"| {label} | "
+            + " | ".join(f"{c:.2f}" for c in cells)
+            + f" | {mean:.2f} | {1000 * seconds / len(pairs):.1f} |",
+            flush=True,
+        )
+
+
+# ----------------------------------------------------------------------------------------------
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--data", type=Path, default=DEFAULT_DATA)
+    parser.add_argument(
+        "--tables",
+        nargs="+",
+        default=["fixed", "scannet", "fundamental", "pipeline"],
+        choices=["fixed", "scannet", "fundamental", "pipeline"],
+    )
+    parser.add_argument("--repeats", type=int, default=3, help="time each estimator call this many times")
+    args = parser.parse_args()
+    pose_root = args.data / "pose"
+    sets = {
+        "fountain": lambda: strecha_pairs(pose_root / "strecha_fountain-P11"),
+        "kitti1": lambda: kitti_pairs(pose_root / "kitti_odometry_seq1"),
+    }
+    print(f"OpenCV {cv2.__version__}, pycolmap {getattr(pycolmap, '__version__', 'missing')}\n")
+    if "fixed" in args.tables:
+        fixed_table({name: fixed_pose_pairs(load()) for name, load in sets.items()}, args.repeats)
+        print()
+    if "scannet" in args.tables:
+        scannet_table(fixed_pose_pairs(scannet_pairs(pose_root / "superglue_scannet_sample")))
+        print()
+    if "fundamental" in args.tables:
+        fundamental_table(args.data / "fundamental" / "kusvod2", args.repeats)
+        print()
+    if "pipeline" in args.tables:
+        pipeline.print_header()
+        for name, load in sets.items():
+            pipeline.run_set(name, load(), pipeline.DEFAULT_METHODS)
+
+
+if __name__ == "__main__":
+    main()
