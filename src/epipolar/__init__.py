@@ -1,7 +1,9 @@
 """epipolar: two-view geometry you can trust.
 
 ``analyze(image1, image2, camera1, camera2)`` runs the whole pipeline and returns a ``TwoViewResult``
-whose ``diagnosis`` says whether to believe it. Conventions: docs/conventions.md.
+whose ``diagnosis`` says whether to believe it; ``estimate_pose(pts1, pts2, K1, K2)`` and
+``estimate_fundamental(pts1, pts2)`` run its estimators on correspondences you already have.
+Conventions: docs/conventions.md.
 """
 
 from importlib import metadata as _metadata
@@ -19,6 +21,7 @@ from epipolar.errors import (
 from epipolar.estimate import fit_essential, fit_fundamental, fit_homography
 from epipolar.io.calibration import load_camera
 from epipolar.results import Diagnosis, Matches, ModelFit, Pose, Reason, TwoViewResult
+from epipolar.robust import FundamentalEstimate, PoseEstimate, estimate_fundamental, estimate_pose
 from epipolar.twoview import analyze
 
 try:
@@ -35,15 +38,19 @@ __all__ = [
     "Diagnosis",
     "DiagnosisOptions",
     "EpipolarError",
+    "FundamentalEstimate",
     "ImageError",
     "InputError",
     "Matches",
     "ModelFit",
     "OptionError",
     "Pose",
+    "PoseEstimate",
     "Reason",
     "TwoViewResult",
     "analyze",
+    "estimate_fundamental",
+    "estimate_pose",
     "fit_essential",
     "fit_fundamental",
     "fit_homography",

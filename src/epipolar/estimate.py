@@ -4,7 +4,9 @@ Thresholds are always pixels of the input images. Whatever backend produced a ma
 ourselves: residuals are Sampson distances in px for F and E (E through ``F = K2^-T E K1^-1`` on
 undistorted pixels) and homography Sampson distances in px for H, and ``inliers`` is exactly
 ``residuals <= threshold_px``. When a backend returns several candidates (OpenCV's stacked
-solutions) the one with the most inliers wins.
+solutions) the one with the most inliers wins. A backend that does not refine its model itself
+(OpenCV) gets PoseLib's non-linear refinement on the inliers (``backends.refine``); the refined model
+is kept when its truncated squared residual (the MSAC score) is no worse.
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ import time
 
 import numpy as np
 
-from epipolar.backends import BACKENDS, DEFAULT_BACKEND, Backend, RansacSettings, RawFit
+from epipolar.backends import BACKENDS, DEFAULT_BACKEND, Backend, RansacSettings, RawFit, refine
 from epipolar.camera import Camera
 from epipolar.errors import InputError
 from epipolar.geometry import (
@@ -90,9 +92,23 @@ def fit_fundamental(
     threshold = check_positive(threshold, "threshold")
     engine = get_backend(backend)
     start = time.perf_counter()
-    raw = engine.fundamental(pts1, pts2, threshold, settings or RansacSettings())
+    settings = settings or RansacSettings()
+    raw = engine.fundamental(pts1, pts2, threshold, settings)
+
+    def polish(F, R, t, inliers):
+        refined = refine.refine_fundamental(F, pts1[inliers], pts2[inliers])
+        return None if refined is None else (refined, None, None)
+
     return _score(
-        raw, "F", pts1, pts2, threshold, engine.name, start, lambda M: sampson_distance(M, pts1, pts2)
+        raw,
+        "F",
+        pts1,
+        pts2,
+        threshold,
+        engine.name,
+        start,
+        lambda M: sampson_distance(M, pts1, pts2),
+        polish if settings.refine and not engine.refines else None,
     )
 
 
@@ -126,7 +142,13 @@ def fit_essential(
     K1, K2 = _skew_free(camera1), _skew_free(camera2)
     und1 = to_homogeneous(camera1.normalize(pts1)) @ K1[:2].T
     und2 = to_homogeneous(camera2.normalize(pts2)) @ K2[:2].T
-    raw = engine.essential(und1, und2, K1, K2, threshold, settings or RansacSettings())
+    settings = settings or RansacSettings()
+    raw = engine.essential(und1, und2, K1, K2, threshold, settings)
+
+    def polish(E, R, t, inliers):
+        pose = refine.refine_pose(E, R, t, und1[inliers], und2[inliers], K1, K2)
+        return None if pose is None else (refine.essential_of(*pose), *pose)
+
     return _score(
         raw,
         "E",
@@ -136,6 +158,7 @@ def fit_essential(
         engine.name,
         start,
         lambda M: sampson_distance(fundamental_from_essential(M, K1, K2), und1, und2),
+        polish if settings.refine and not engine.refines else None,
     )
 
 
@@ -158,7 +181,13 @@ def fit_homography(
     start = time.perf_counter()
     # Backends threshold the one-image transfer error, about sqrt(2) times the 4D distance when the
     # noise is shared by both images; give them that much so they keep every point we would accept.
-    raw = engine.homography(pts1, pts2, threshold * np.sqrt(2.0), settings or RansacSettings())
+    settings = settings or RansacSettings()
+    raw = engine.homography(pts1, pts2, threshold * np.sqrt(2.0), settings)
+
+    def polish(H, R, t, inliers):
+        refined = refine.refine_homography(H, pts1[inliers], pts2[inliers])
+        return None if refined is None else (refined, None, None)
+
     return _score(
         raw,
         "H",
@@ -168,10 +197,16 @@ def fit_homography(
         engine.name,
         start,
         lambda M: homography_sampson_distance(M, pts1, pts2),
+        polish if settings.refine and not engine.refines else None,
     )
 
 
-def _score(raw: RawFit, kind, pts1, pts2, threshold, backend, start, residual_fn) -> ModelFit:
+def _msac(residuals: np.ndarray, threshold: float) -> float:
+    """MSAC cost (Torr & Zisserman 2000): squared residuals truncated at the threshold, lower is better."""
+    return float(np.sum(np.minimum(np.nan_to_num(residuals, nan=np.inf), threshold) ** 2))
+
+
+def _score(raw: RawFit, kind, pts1, pts2, threshold, backend, start, residual_fn, polish=None) -> ModelFit:
     n = pts1.shape[0]
     best = None
     for candidate in raw.candidates:
@@ -179,10 +214,19 @@ def _score(raw: RawFit, kind, pts1, pts2, threshold, backend, start, residual_fn
         inliers = residuals <= threshold
         if best is None or np.count_nonzero(inliers) > np.count_nonzero(best[1]):
             best = (candidate, inliers, residuals)
-    seconds = time.perf_counter() - start
     if best is None:
+        seconds = time.perf_counter() - start
         return failed_fit(kind, n, threshold, backend, raw.message or "no model", seconds, raw.iterations)
     matrix, inliers, residuals = best
+    R, t = raw.R, raw.t
+    if polish is not None:
+        refined = polish(matrix, R, t, inliers)
+        if refined is not None:
+            new_residuals = residual_fn(refined[0])
+            if _msac(new_residuals, threshold) <= _msac(residuals, threshold):
+                matrix, R, t = refined
+                residuals, inliers = new_residuals, new_residuals <= threshold
+    seconds = time.perf_counter() - start
     return ModelFit(
         kind=kind,
         matrix=normalize_up_to_scale(matrix),
@@ -192,8 +236,8 @@ def _score(raw: RawFit, kind, pts1, pts2, threshold, backend, start, residual_fn
         backend=backend,
         iterations=raw.iterations,
         seconds=seconds,
-        R=raw.R,
-        t=raw.t,
+        R=R,
+        t=t,
     )
 
 

@@ -16,11 +16,20 @@ class RansacSettings:
         seed: random seed; the same seed and input give the same model.
         confidence: RANSAC success probability.
         max_iterations: upper bound on RANSAC iterations.
+        min_iterations: lower bound on RANSAC iterations. 0 lets the adaptive stopping rule end the
+            search as soon as ``confidence`` is reached. PoseLib's own default of 1000 costs 8-10x
+            the time at the same AUC on both pose sets of benchmarks/pose.py (LO-RANSAC's local
+            optimization finds the model long before the 1000th sample).
+        refine: polish every model with a non-linear refinement on its inliers (PoseLib's
+            ``refine_relative_pose`` / ``refine_fundamental`` / ``refine_homography``) when the
+            backend does not do it itself (OpenCV).
     """
 
     seed: int = 0
     confidence: float = 0.9999
     max_iterations: int = 10000
+    min_iterations: int = 0
+    refine: bool = True
 
 
 @dataclass(frozen=True)
@@ -46,10 +55,12 @@ class Backend(Protocol):
 
     All points are (N, 2) float64 pixels; E's points are already undistorted, with K1, K2 (3, 3)
     pinhole intrinsics. ``threshold_px`` is in pixels of the images; a backend that works in
-    normalized coordinates converts it itself.
+    normalized coordinates converts it itself. ``refines`` says whether its models already end with
+    a non-linear refinement on the inliers (otherwise ``epipolar.estimate`` polishes them).
     """
 
     name: str
+    refines: bool
 
     def fundamental(
         self, pts1: np.ndarray, pts2: np.ndarray, threshold_px: float, settings: RansacSettings

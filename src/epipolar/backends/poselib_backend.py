@@ -16,8 +16,8 @@ def _ransac_options(threshold_px: float, settings: RansacSettings) -> dict:
         "seed": int(settings.seed),
         "success_prob": float(settings.confidence),
         "max_iterations": int(settings.max_iterations),
-        # PoseLib's default of 1000 is also its floor; never ask for more minimum than maximum.
-        "min_iterations": min(1000, int(settings.max_iterations)),
+        # Never ask for more minimum than maximum (PoseLib would run the minimum).
+        "min_iterations": min(int(settings.min_iterations), int(settings.max_iterations)),
     }
 
 
@@ -42,6 +42,7 @@ class PoseLibBackend:
     """``poselib.estimate_relative_pose`` / ``estimate_fundamental`` / ``estimate_homography``."""
 
     name = "poselib"
+    refines = True  # every estimator ends with a refinement on its inliers
 
     def fundamental(self, pts1, pts2, threshold_px, settings: RansacSettings) -> RawFit:
         F, info = poselib.estimate_fundamental(pts1, pts2, _ransac_options(threshold_px, settings), {})
