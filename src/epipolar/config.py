@@ -105,9 +105,13 @@ class AnalyzeOptions:
         diagnosis: thresholds of the diagnosis checks.
     """
 
-    features: str = "orb"
-    max_features: int = 4000
-    max_image_side: int | None = None
+    # Defaults chosen by benchmarks/pose.py (pipeline table): SIFT 2000 on a copy whose longer side
+    # is 512 px reached AUC@5 95.7 on fountain and 93.0 on KITTI, where ORB 4000 at full resolution
+    # reached 79.9 / 90.9 at more cost. OpenCV's SIFT doubles the image for its first octave, so
+    # 512 px is searched at 1024; larger working sides (640) gained < 2.5 AUC@5 for 1.5x the time.
+    features: str = "sift"
+    max_features: int = 2000
+    max_image_side: int | None = 512
     ratio: float | None = 0.8
     cross_check: bool = False
     top_k: int | None = None
