@@ -3,7 +3,8 @@
 Compares, on the same image files in the same run:
 - the guide's recipe: ORB 2000 at full resolution, brute-force Hamming + ratio 0.75,
   ``cv2.findEssentialMat`` (RANSAC, 0.999, 1 px) + ``cv2.recoverPose``;
-- ``epipolar.analyze`` with its defaults, and with ``features="sift"``.
+- ``epipolar.analyze`` with its defaults, and with ORB 4000 at full resolution (the defaults before
+  the relative-pose issue).
 
 Pairs: Strecha fountain-P11 gaps 1-4 (34 pairs), KITTI sequence 1 every 5th frame with gaps 1/3/5/8
 (39 pairs), from ../shared/data. Error = max(rotation, translation direction) in degrees, a failure
@@ -13,7 +14,9 @@ error < 5 deg) and its recall (share of pairs with error < 2 deg called reliable
     .venv/bin/python benchmarks/pipeline.py [--data ../shared/data] [--sets fountain kitti1]
 
 Prints a Markdown table (the one in docs/benchmarks.md). Times are wall-clock ms per pair including
-image decoding, on whatever machine runs it: compare rows of one run, not across runs.
+image decoding, on whatever machine runs it: compare rows of one run, not across runs. The CPU ms
+column (process time, all threads) is steadier than wall time on a shared machine. benchmarks/pose.py
+prints the same table after its fixed-match tables.
 """
 
 from __future__ import annotations
@@ -61,17 +64,32 @@ def guide_recipe(pair: PosePair) -> tuple[np.ndarray, np.ndarray] | None:
     return R, t.ravel()
 
 
-def run_set(name: str, pairs: list[PosePair]) -> list[str]:
+#: Label -> analyze keyword options (None: the guide's recipe).
+DEFAULT_METHODS: dict[str, dict | None] = {
+    "guide's recipe (ORB 2000, RANSAC + recoverPose)": None,
+    "epipolar.analyze (defaults)": {},
+    "epipolar.analyze (ORB 4000, full resolution)": {
+        "features": "orb",
+        "max_features": 4000,
+        "max_image_side": None,
+    },
+}
+
+
+def print_header() -> None:
+    print(
+        "| set (pairs) | method | AUC@5 | AUC@10 | AUC@20 | median err (deg) | ms / pair | CPU ms / pair "
+        "| precision of reliable | recall of reliable |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|---|")
+
+
+def run_set(name: str, pairs: list[PosePair], methods: dict[str, dict | None] | None = None) -> list[str]:
     rows = []
-    methods = {
-        "guide's recipe (ORB 2000, RANSAC + recoverPose)": None,
-        "epipolar.analyze (defaults)": {},
-        "epipolar.analyze (features='sift')": {"features": "sift"},
-    }
-    for label, options in methods.items():
-        errors, seconds, reliable = [], [], []
+    for label, options in (methods or DEFAULT_METHODS).items():
+        errors, seconds, cpu, reliable = [], [], [], []
         for pair in pairs:
-            start = time.perf_counter()
+            start, start_cpu = time.perf_counter(), time.process_time()
             if options is None:
                 pose = guide_recipe(pair)
                 verdict = None
@@ -80,6 +98,7 @@ def run_set(name: str, pairs: list[PosePair]) -> list[str]:
                 pose = None if result.pose is None else (result.pose.R, result.pose.t)
                 verdict = result.verdict
             seconds.append(time.perf_counter() - start)
+            cpu.append(time.process_time() - start_cpu)
             errors.append(180.0 if pose is None else pose_error_deg(pose[0], pose[1], pair.R, pair.t))
             reliable.append(verdict == "reliable")
         errors_a, reliable_a = np.array(errors), np.array(reliable)
@@ -92,7 +111,8 @@ def run_set(name: str, pairs: list[PosePair]) -> list[str]:
             recall = f"{np.mean(reliable_a[good]):.2f}" if good.any() else "-"
         rows.append(
             f"| {name} ({len(pairs)}) | {label} | {auc[0]:.1f} | {auc[1]:.1f} | {auc[2]:.1f} | "
-            f"{np.median(errors_a):.2f} | {1000 * np.mean(seconds):.0f} | {precision} | {recall} |"
+            f"{np.median(errors_a):.2f} | {1000 * np.mean(seconds):.0f} | {1000 * np.mean(cpu):.0f} "
+            f"| {precision} | {recall} |"
         )
         print(rows[-1], flush=True)
     return rows
@@ -107,11 +127,7 @@ def main() -> None:
         "fountain": lambda: strecha_pairs(args.data / "pose" / "strecha_fountain-P11"),
         "kitti1": lambda: kitti_pairs(args.data / "pose" / "kitti_odometry_seq1"),
     }
-    print(
-        "| set (pairs) | method | AUC@5 | AUC@10 | AUC@20 | median err (deg) | ms / pair "
-        "| precision of reliable | recall of reliable |"
-    )
-    print("|---|---|---|---|---|---|---|---|---|")
+    print_header()
     for name in args.sets:
         run_set(name, loaders[name]())
 

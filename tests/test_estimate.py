@@ -21,10 +21,11 @@ def test_essential_on_clean_scene_is_exact(backend):
     scene = make_scene(seed=11, n_points=150)
     cam1, cam2 = _cameras(scene)
     fit = fit_essential(scene.pts1, scene.pts2, cam1, cam2, threshold=1.0, backend=backend)
-    assert fit.ok and fit.kind == "E" and fit.backend == backend
+    assert fit.ok and fit.kind == "E" and fit.backend.split(":")[0] == backend
     assert fit.inliers.all()
-    # PoseLib refines to machine precision; OpenCV stops at ~1e-5 px without a final polish.
-    tolerance = 1e-6 if backend == "poselib" else 1e-3
+    # Every backend's model ends with PoseLib's refinement on the inliers (OpenCV alone stops at
+    # ~1e-5 px), except LMedS whose model is kept when the polish does not lower the MSAC cost.
+    tolerance = 1e-3 if backend == "opencv-lmeds" else 1e-6
     assert np.max(fit.residuals) < tolerance
     pose = recover_pose(fit, scene.pts1, scene.pts2, cam1, cam2)
     assert pose_error_deg(pose.R, pose.t, scene.R, scene.t) < tolerance
@@ -36,7 +37,7 @@ def test_fundamental_on_clean_scene_matches_ground_truth(backend):
     scene = make_scene(seed=12, n_points=150, focal2=650.0)
     fit = fit_fundamental(scene.pts1, scene.pts2, threshold=1.0, backend=backend)
     assert fit.ok and fit.inliers.all()
-    tolerance = 1e-6 if backend == "poselib" else 1e-3
+    tolerance = 1e-3 if backend == "opencv-lmeds" else 1e-6
     assert np.max(fit.residuals) < tolerance
     assert np.allclose(normalize_up_to_scale(fit.matrix), scene.F, atol=tolerance)
 

@@ -108,7 +108,7 @@ def fit_fundamental(
         engine.name,
         start,
         lambda M: sampson_distance(M, pts1, pts2),
-        polish if settings.refine and not engine.refines else None,
+        polish if settings.refine else None,
     )
 
 
@@ -158,7 +158,7 @@ def fit_essential(
         engine.name,
         start,
         lambda M: sampson_distance(fundamental_from_essential(M, K1, K2), und1, und2),
-        polish if settings.refine and not engine.refines else None,
+        polish if settings.refine else None,
     )
 
 
@@ -197,7 +197,7 @@ def fit_homography(
         engine.name,
         start,
         lambda M: homography_sampson_distance(M, pts1, pts2),
-        polish if settings.refine and not engine.refines else None,
+        polish if settings.refine else None,
     )
 
 
@@ -219,7 +219,8 @@ def _score(raw: RawFit, kind, pts1, pts2, threshold, backend, start, residual_fn
         return failed_fit(kind, n, threshold, backend, raw.message or "no model", seconds, raw.iterations)
     matrix, inliers, residuals = best
     R, t = raw.R, raw.t
-    if polish is not None:
+    backend = raw.backend or backend
+    if polish is not None and not raw.refined:
         refined = polish(matrix, R, t, inliers)
         if refined is not None:
             new_residuals = residual_fn(refined[0])

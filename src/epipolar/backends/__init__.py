@@ -9,11 +9,13 @@ residuals and inlier masks mean the same thing whatever backend produced the mat
 
 from __future__ import annotations
 
+from epipolar.backends.auto import AutoBackend
 from epipolar.backends.base import Backend, RansacSettings, RawFit
 from epipolar.backends.opencv import OpenCVBackend
 from epipolar.backends.poselib_backend import PoseLibBackend
 
 BACKENDS: dict[str, Backend] = {
+    "auto": AutoBackend(),
     "poselib": PoseLibBackend(),
     "opencv-usac-accurate": OpenCVBackend("opencv-usac-accurate"),
     "opencv-usac-magsac": OpenCVBackend("opencv-usac-magsac"),
@@ -21,6 +23,7 @@ BACKENDS: dict[str, Backend] = {
     "opencv-lmeds": OpenCVBackend("opencv-lmeds"),
 }
 
-DEFAULT_BACKEND = "poselib"
+#: Chosen by measurement (benchmarks/pose.py): PoseLib for E and H, USAC_ACCURATE + refinement for F.
+DEFAULT_BACKEND = "auto"
 
 __all__ = ["BACKENDS", "DEFAULT_BACKEND", "Backend", "RansacSettings", "RawFit"]

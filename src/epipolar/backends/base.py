@@ -41,6 +41,9 @@ class RawFit:
         iterations: iterations the backend reported, if any.
         message: why it failed, when ``candidates`` is empty.
         R, t: cam2_from_cam1 pose for an E fit when the backend computed one (PoseLib).
+        refined: the model already ends with a non-linear refinement on its inliers (PoseLib);
+            otherwise ``epipolar.estimate`` polishes it (``backends.refine``).
+        backend: the estimator that produced it when it is not the backend called (``auto``).
     """
 
     candidates: list[np.ndarray] = field(default_factory=list)
@@ -48,6 +51,8 @@ class RawFit:
     message: str = ""
     R: np.ndarray | None = None
     t: np.ndarray | None = None
+    refined: bool = False
+    backend: str = ""
 
 
 class Backend(Protocol):
@@ -55,12 +60,10 @@ class Backend(Protocol):
 
     All points are (N, 2) float64 pixels; E's points are already undistorted, with K1, K2 (3, 3)
     pinhole intrinsics. ``threshold_px`` is in pixels of the images; a backend that works in
-    normalized coordinates converts it itself. ``refines`` says whether its models already end with
-    a non-linear refinement on the inliers (otherwise ``epipolar.estimate`` polishes them).
+    normalized coordinates converts it itself.
     """
 
     name: str
-    refines: bool
 
     def fundamental(
         self, pts1: np.ndarray, pts2: np.ndarray, threshold_px: float, settings: RansacSettings

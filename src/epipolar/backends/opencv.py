@@ -44,7 +44,6 @@ class OpenCVBackend:
         if name not in _METHODS:
             raise KeyError(name)
         self.name = name
-        self.refines = False  # models are the best sample's (USAC: + local optimization), not polished
         self._method = _METHODS[name]
 
     def fundamental(self, pts1, pts2, threshold_px, settings: RansacSettings) -> RawFit:

@@ -42,14 +42,13 @@ class PoseLibBackend:
     """``poselib.estimate_relative_pose`` / ``estimate_fundamental`` / ``estimate_homography``."""
 
     name = "poselib"
-    refines = True  # every estimator ends with a refinement on its inliers
 
     def fundamental(self, pts1, pts2, threshold_px, settings: RansacSettings) -> RawFit:
         F, info = poselib.estimate_fundamental(pts1, pts2, _ransac_options(threshold_px, settings), {})
         F = np.asarray(F, dtype=np.float64)
         if info.get("num_inliers", 0) == 0 or not np.all(np.isfinite(F)) or np.linalg.norm(F) == 0:
             return RawFit(message=_failed(info, "estimate_fundamental"), iterations=info.get("iterations"))
-        return RawFit([F], iterations=info.get("iterations"))
+        return RawFit([F], iterations=info.get("iterations"), refined=True)
 
     def essential(self, pts1, pts2, K1, K2, threshold_px, settings: RansacSettings) -> RawFit:
         pose, info = poselib.estimate_relative_pose(
@@ -61,11 +60,11 @@ class PoseLibBackend:
         if info.get("num_inliers", 0) == 0 or not np.isfinite(norm) or norm == 0:
             return RawFit(message=_failed(info, "estimate_relative_pose"), iterations=info.get("iterations"))
         t = t / norm
-        return RawFit([skew(t) @ R], iterations=info.get("iterations"), R=R, t=t)
+        return RawFit([skew(t) @ R], iterations=info.get("iterations"), R=R, t=t, refined=True)
 
     def homography(self, pts1, pts2, threshold_px, settings: RansacSettings) -> RawFit:
         H, info = poselib.estimate_homography(pts1, pts2, _ransac_options(threshold_px, settings), {})
         H = np.asarray(H, dtype=np.float64)
         if info.get("num_inliers", 0) == 0 or not np.all(np.isfinite(H)) or abs(np.linalg.det(H)) < 1e-300:
             return RawFit(message=_failed(info, "estimate_homography"), iterations=info.get("iterations"))
-        return RawFit([H], iterations=info.get("iterations"))
+        return RawFit([H], iterations=info.get("iterations"), refined=True)
