@@ -231,56 +231,79 @@ def pose_estimators() -> dict[str, Callable]:
     return out
 
 
-def evaluate_pose(pairs: list[FixedPair], estimator: Callable, repeats: int = 1):
-    """Errors (deg), inlier counts and mean seconds per pair of one estimator."""
-    errors, inliers, seconds = [], [], 0.0
+def evaluate_pose(pairs: list[FixedPair], estimators: dict[str, Callable], repeats: int = 1) -> dict:
+    """Errors (deg), inlier counts and seconds per pair of every estimator.
+
+    Calls are interleaved (for each pair, each estimator in turn, ``repeats`` rounds) and a pair's
+    time is the fastest of its rounds, so that load from other processes on a shared machine hits
+    every estimator alike instead of whichever happened to run during a busy spell.
+    """
+    out = {label: {"errors": [], "inliers": [], "seconds": []} for label in estimators}
     for pair in pairs:
         K1, K2 = np.asarray(pair.camera1.K), np.asarray(pair.camera2.K)
-        start = time.perf_counter()
+        best = dict.fromkeys(estimators, np.inf)
+        found = {}
         for _ in range(repeats):
-            found = estimator(pair.pts1, pair.pts2, K1, K2)
-        seconds += (time.perf_counter() - start) / repeats
-        if found is None:
-            errors.append(180.0)
-            inliers.append(0)
-        else:
-            errors.append(pose_error_deg(np.asarray(found[0]), np.ravel(found[1]), pair.R, pair.t))
-            inliers.append(found[2])
-    return np.array(errors), np.array(inliers), seconds / max(len(pairs), 1)
+            for label, estimator in estimators.items():
+                start = time.perf_counter()
+                found[label] = estimator(pair.pts1, pair.pts2, K1, K2)
+                best[label] = min(best[label], time.perf_counter() - start)
+        for label, result in found.items():
+            row = out[label]
+            row["seconds"].append(best[label])
+            if result is None:
+                row["errors"].append(180.0)
+                row["inliers"].append(0)
+            else:
+                R, t = np.asarray(result[0]), np.ravel(result[1])
+                row["errors"].append(pose_error_deg(R, t, pair.R, pair.t))
+                row["inliers"].append(result[2])
+    return {label: {k: np.array(v) for k, v in row.items()} for label, row in out.items()}
 
 
 def fixed_table(sets: dict[str, list[FixedPair]], repeats: int) -> None:
     print("| set (pairs) | estimator | AUC@5 | AUC@10 | AUC@20 | median err (deg) | ms / pair |")
     print("|---|---|---|---|---|---|---|")
+    estimators = pose_estimators()
+    summary = []
     for name, pairs in sets.items():
-        for label, estimator in pose_estimators().items():
-            errors, _, seconds = evaluate_pose(pairs, estimator, repeats)
-            auc = pose_auc(errors)
+        stats = evaluate_pose(pairs, estimators, repeats)
+        aucs = {}
+        for label, row in stats.items():
+            auc = aucs[label] = pose_auc(row["errors"])
             print(
                 f"| {name} ({len(pairs)}) | {label} | {auc[0]:.1f} | {auc[1]:.1f} | {auc[2]:.1f} | "
-                f"{np.median(errors):.2f} | {1000 * seconds:.1f} |",
+                f"{np.median(row['errors']):.2f} | {1000 * np.mean(row['seconds']):.1f} |",
                 flush=True,
             )
+        ours, poselib_, guide = (next(k for k in stats if key in k) for key in ("ours", "PoseLib", "guide"))
+        ratio = np.mean(stats[ours]["seconds"]) / np.mean(stats[poselib_]["seconds"])
+        summary.append(
+            f"{name}: AUC@5 ours - PoseLib = {aucs[ours][0] - aucs[poselib_][0]:+.1f}, "
+            f"ours - guide = {aucs[ours][0] - aucs[guide][0]:+.1f}, time ours / PoseLib = {ratio:.2f}x"
+        )
+    print()
+    for line in summary:
+        print(f"- {line}")
 
 
-def scannet_table(pairs: list[FixedPair]) -> None:
+def scannet_table(pairs: list[FixedPair], repeats: int) -> None:
     print(
         f"| estimator | AUC@5 | AUC@20 | error < {WRONG_DEG:g} deg | confidently wrong "
         f"(error > {WRONG_DEG:g} deg, >= {CONFIDENT_INLIERS} inliers) | ms / pair |"
     )
     print("|---|---|---|---|---|---|")
-    for label, estimator in pose_estimators().items():
-        errors, inliers, seconds = evaluate_pose(pairs, estimator)
+    for label, row in evaluate_pose(pairs, pose_estimators(), repeats).items():
+        errors, inliers = row["errors"], row["inliers"]
         auc = pose_auc(errors)
         wrong = int(np.count_nonzero((errors > WRONG_DEG) & (inliers >= CONFIDENT_INLIERS)))
         print(
             f"| {label} | {auc[0]:.1f} | {auc[2]:.1f} | {int(np.count_nonzero(errors < WRONG_DEG))} "
-            f"| {wrong} / {len(pairs)} | {1000 * seconds:.1f} |",
+            f"| {wrong} / {len(pairs)} | {1000 * np.mean(row['seconds']):.1f} |",
             flush=True,
         )
-    flags = scannet_flags(pairs)
     print()
-    print(flags)
+    print(scannet_flags(pairs))
 
 
 def scannet_flags(pairs: list[FixedPair]) -> str:
@@ -417,7 +440,7 @@ def main() -> None:
         fixed_table({name: fixed_pose_pairs(load()) for name, load in sets.items()}, args.repeats)
         print()
     if "scannet" in args.tables:
-        scannet_table(fixed_pose_pairs(scannet_pairs(pose_root / "superglue_scannet_sample")))
+        scannet_table(fixed_pose_pairs(scannet_pairs(pose_root / "superglue_scannet_sample")), 1)
         print()
     if "fundamental" in args.tables:
         fundamental_table(args.data / "fundamental" / "kusvod2", args.repeats)
