@@ -85,10 +85,11 @@ def print_header() -> None:
 
 
 def run_set(name: str, pairs: list[PosePair], methods: dict[str, dict | None] | None = None) -> list[str]:
-    rows = []
-    for label, options in (methods or DEFAULT_METHODS).items():
-        errors, seconds, cpu, reliable = [], [], [], []
-        for pair in pairs:
+    """One row per method; methods run in turn on each pair so machine load hits them alike."""
+    methods = methods or DEFAULT_METHODS
+    stats = {label: {"errors": [], "seconds": [], "cpu": [], "reliable": []} for label in methods}
+    for pair in pairs:
+        for label, options in methods.items():
             start, start_cpu = time.perf_counter(), time.process_time()
             if options is None:
                 pose = guide_recipe(pair)
@@ -97,11 +98,15 @@ def run_set(name: str, pairs: list[PosePair], methods: dict[str, dict | None] | 
                 result = analyze(pair.image1, pair.image2, pair.camera1, pair.camera2, **options)
                 pose = None if result.pose is None else (result.pose.R, result.pose.t)
                 verdict = result.verdict
-            seconds.append(time.perf_counter() - start)
-            cpu.append(time.process_time() - start_cpu)
-            errors.append(180.0 if pose is None else pose_error_deg(pose[0], pose[1], pair.R, pair.t))
-            reliable.append(verdict == "reliable")
-        errors_a, reliable_a = np.array(errors), np.array(reliable)
+            row = stats[label]
+            row["seconds"].append(time.perf_counter() - start)
+            row["cpu"].append(time.process_time() - start_cpu)
+            row["errors"].append(180.0 if pose is None else pose_error_deg(pose[0], pose[1], pair.R, pair.t))
+            row["reliable"].append(verdict == "reliable")
+    rows = []
+    for label, options in methods.items():
+        row = stats[label]
+        errors_a, reliable_a = np.array(row["errors"]), np.array(row["reliable"])
         auc = pose_auc(errors_a)
         if options is None:
             precision = recall = "-"
@@ -111,8 +116,8 @@ def run_set(name: str, pairs: list[PosePair], methods: dict[str, dict | None] | 
             recall = f"{np.mean(reliable_a[good]):.2f}" if good.any() else "-"
         rows.append(
             f"| {name} ({len(pairs)}) | {label} | {auc[0]:.1f} | {auc[1]:.1f} | {auc[2]:.1f} | "
-            f"{np.median(errors_a):.2f} | {1000 * np.mean(seconds):.0f} | {1000 * np.mean(cpu):.0f} "
-            f"| {precision} | {recall} |"
+            f"{np.median(errors_a):.2f} | {1000 * np.mean(row['seconds']):.0f} | "
+            f"{1000 * np.mean(row['cpu']):.0f} | {precision} | {recall} |"
         )
         print(rows[-1], flush=True)
     return rows

@@ -20,6 +20,9 @@ class RansacSettings:
             search as soon as ``confidence`` is reached. PoseLib's own default of 1000 costs 8-10x
             the time at the same AUC on both pose sets of benchmarks/pose.py (LO-RANSAC's local
             optimization finds the model long before the 1000th sample).
+        trials_multiplier: PoseLib multiplies the adaptive number of iterations by this (its default
+            is 3). 2 kept every AUC of benchmarks/pose.py at about 0.7x the time; 1 lost 0.1 AUC@5 on
+            KITTI. OpenCV has no such factor.
         refine: polish every model with a non-linear refinement on its inliers (PoseLib's
             ``refine_relative_pose`` / ``refine_fundamental`` / ``refine_homography``) when the
             backend does not do it itself (OpenCV).
@@ -29,6 +32,7 @@ class RansacSettings:
     confidence: float = 0.9999
     max_iterations: int = 10000
     min_iterations: int = 0
+    trials_multiplier: float = 2.0
     refine: bool = True
 
 
