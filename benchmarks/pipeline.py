@@ -84,8 +84,11 @@ def print_header() -> None:
     print("|---|---|---|---|---|---|---|---|---|---|")
 
 
-def run_set(name: str, pairs: list[PosePair], methods: dict[str, dict | None] | None = None) -> list[str]:
-    """One row per method; methods run in turn on each pair so machine load hits them alike."""
+def run_set(name: str, pairs: list[PosePair], methods: dict[str, dict | None] | None = None) -> dict:
+    """Print one row per method (methods run in turn on each pair so machine load hits them alike).
+
+    Returns ``{label: {"auc": [AUC@5, @10, @20], "seconds": mean wall s, "cpu": mean CPU s}}``.
+    """
     methods = methods or DEFAULT_METHODS
     stats = {label: {"errors": [], "seconds": [], "cpu": [], "reliable": []} for label in methods}
     for pair in pairs:
@@ -103,7 +106,7 @@ def run_set(name: str, pairs: list[PosePair], methods: dict[str, dict | None] | 
             row["cpu"].append(time.process_time() - start_cpu)
             row["errors"].append(180.0 if pose is None else pose_error_deg(pose[0], pose[1], pair.R, pair.t))
             row["reliable"].append(verdict == "reliable")
-    rows = []
+    summary = {}
     for label, options in methods.items():
         row = stats[label]
         errors_a, reliable_a = np.array(row["errors"]), np.array(row["reliable"])
@@ -114,13 +117,14 @@ def run_set(name: str, pairs: list[PosePair], methods: dict[str, dict | None] | 
             precision = f"{np.mean(errors_a[reliable_a] < 5):.2f}" if reliable_a.any() else "-"
             good = errors_a < 2
             recall = f"{np.mean(reliable_a[good]):.2f}" if good.any() else "-"
-        rows.append(
+        print(
             f"| {name} ({len(pairs)}) | {label} | {auc[0]:.1f} | {auc[1]:.1f} | {auc[2]:.1f} | "
             f"{np.median(errors_a):.2f} | {1000 * np.mean(row['seconds']):.0f} | "
-            f"{1000 * np.mean(row['cpu']):.0f} | {precision} | {recall} |"
+            f"{1000 * np.mean(row['cpu']):.0f} | {precision} | {recall} |",
+            flush=True,
         )
-        print(rows[-1], flush=True)
-    return rows
+        summary[label] = {"auc": auc, "seconds": np.mean(row["seconds"]), "cpu": np.mean(row["cpu"])}
+    return summary
 
 
 def main() -> None:

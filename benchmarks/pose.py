@@ -447,8 +447,18 @@ def main() -> None:
         print()
     if "pipeline" in args.tables:
         pipeline.print_header()
+        lines = []
         for name, load in sets.items():
-            pipeline.run_set(name, load(), pipeline.DEFAULT_METHODS)
+            summary = pipeline.run_set(name, load(), pipeline.DEFAULT_METHODS)
+            guide, ours = (next(v for k, v in summary.items() if key in k) for key in ("guide", "defaults"))
+            lines.append(
+                f"{name}: analyze AUC@5 {ours['auc'][0]:.1f} (guide {guide['auc'][0]:.1f}), "
+                f"time analyze / guide "
+                f"= {ours['seconds'] / guide['seconds']:.2f}x wall, {ours['cpu'] / guide['cpu']:.2f}x CPU"
+            )
+        print()
+        for line in lines:
+            print(f"- {line}")
 
 
 if __name__ == "__main__":

@@ -21,8 +21,10 @@ class RansacSettings:
             the time at the same AUC on both pose sets of benchmarks/pose.py (LO-RANSAC's local
             optimization finds the model long before the 1000th sample).
         trials_multiplier: PoseLib multiplies the adaptive number of iterations by this (its default
-            is 3). 2 kept every AUC of benchmarks/pose.py at about 0.7x the time; 1 lost 0.1 AUC@5 on
-            KITTI. OpenCV has no such factor.
+            is 3). On the fixed SIFT 4000 matches of benchmarks/pose.py 2 kept every AUC at about 0.7x
+            the time (1 lost 0.1 AUC@5 on KITTI). On analyze's own (SIFT 2000, 512 px) fountain matches,
+            AUC@5 over seeds 0-4 averaged 93.8 / 95.1 / 95.8 for 1 / 2 / 3, and KITTI 92.7-92.8 for all:
+            2 is the compromise with the time target. OpenCV has no such factor.
         refine: polish every model with a non-linear refinement on its inliers (PoseLib's
             ``refine_relative_pose`` / ``refine_fundamental`` / ``refine_homography``) when the
             backend does not do it itself (OpenCV).
