@@ -214,12 +214,12 @@ def _score(raw: RawFit, kind, pts1, pts2, threshold, backend, start, residual_fn
         inliers = residuals <= threshold
         if best is None or np.count_nonzero(inliers) > np.count_nonzero(best[1]):
             best = (candidate, inliers, residuals)
+    backend = raw.backend or backend
     if best is None:
         seconds = time.perf_counter() - start
         return failed_fit(kind, n, threshold, backend, raw.message or "no model", seconds, raw.iterations)
     matrix, inliers, residuals = best
     R, t = raw.R, raw.t
-    backend = raw.backend or backend
     if polish is not None and not raw.refined:
         refined = polish(matrix, R, t, inliers)
         if refined is not None:

@@ -122,7 +122,8 @@ class ModelFit:
         iterations: RANSAC iterations reported by the backend (None when not reported).
         seconds: wall time of the estimation.
         ok: False when no model could be estimated; ``message`` then says why.
-        R, t: cam2_from_cam1 pose when the backend returned one with an E (PoseLib), else None.
+        R, t: cam2_from_cam1 pose of an E fit when it was refined (PoseLib, or any backend's E after
+            the polish in ``estimate``), else None.
     """
 
     kind: str
