@@ -41,7 +41,7 @@ import epipolar
 from epipolar.bench.datasets import PosePair, kitti_pairs, scannet_pairs, strecha_pairs
 from epipolar.bench.metrics import pose_auc
 from epipolar.camera import Camera
-from epipolar.features import detect, match
+from epipolar.features import Features, detect, match
 from epipolar.geometry import pose_error_deg, symmetric_epipolar_distance
 from epipolar.io.images import to_gray
 
@@ -101,9 +101,7 @@ def _features(path: Path):
     file = CACHE / f"feat-{_key(path.resolve())}.npz"
     if file.exists():
         data = np.load(file)
-        feats = epipolar.features.Features(
-            data["pts"], data["descriptors"], data["responses"], data["sizes"], "sift"
-        )
+        feats = Features(data["pts"], data["descriptors"], data["responses"], data["sizes"], "sift")
         return feats, tuple(data["scale"])
     gray, scale = _working(path)
     feats = detect(gray, "sift", SIFT_FEATURES)
@@ -201,6 +199,7 @@ def _colmap_camera(K, width, height):
 
 def pycolmap_essential(pts1, pts2, K1, K2):
     options = pycolmap.RANSACOptions(max_error=THRESHOLD_PX, random_seed=0)
+    # The estimator only normalizes with the cameras; their size is nominal (about 2x the principal point).
     w, h = 2 * int(K1[0, 2] + 1), 2 * int(K1[1, 2] + 1)
     result = pycolmap.estimate_essential_matrix(
         pts1 + 0.5, pts2 + 0.5, _colmap_camera(K1, w, h), _colmap_camera(K2, w, h), options
