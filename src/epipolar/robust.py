@@ -138,7 +138,8 @@ def estimate_pose(
     (True, (3, 3), (3,), (100,))
 
     Args:
-        pts1, pts2: (N, 2) float pixel (x, y) correspondences in image 1 / image 2, N >= 5.
+        pts1, pts2: (N, 2) float pixel (x, y) correspondences in image 1 / image 2, N >= 5; best
+            first when you can (PROSAC samples the first rows first, see ``RansacSettings``).
         K1: camera of image 1, a ``Camera`` (distortion is removed) or a (3, 3) K.
         K2: camera of image 2; None means the same as ``K1``.
         threshold: inlier threshold on the Sampson distance, px of the images as given.

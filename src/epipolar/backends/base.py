@@ -25,6 +25,11 @@ class RansacSettings:
             the time (1 lost 0.1 AUC@5 on KITTI). On analyze's own (SIFT 2000, 512 px) fountain matches,
             AUC@5 over seeds 0-4 averaged 93.8 / 95.1 / 95.8 for 1 / 2 / 3, and KITTI 92.7-92.8 for all:
             2 is the compromise with the time target. OpenCV has no such factor.
+        progressive: PROSAC sampling (Chum & Matas 2005) in PoseLib: minimal samples are drawn from
+            the first matches first, so matches should come best first, as ``features.match`` returns
+            them (by descriptor distance); in any other order it is close to uniform sampling. On
+            analyze's fountain matches it made AUC@5 steady over seeds (95.1-96.3, mean 95.6) where
+            uniform sampling gave 93.0-96.4; the fixed-match AUCs did not change.
         refine: polish every model with a non-linear refinement on its inliers (PoseLib's
             ``refine_relative_pose`` / ``refine_fundamental`` / ``refine_homography``) when the
             backend does not do it itself (OpenCV).
@@ -35,6 +40,7 @@ class RansacSettings:
     max_iterations: int = 10000
     min_iterations: int = 0
     trials_multiplier: float = 2.0
+    progressive: bool = True
     refine: bool = True
 
 

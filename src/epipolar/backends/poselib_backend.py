@@ -19,6 +19,7 @@ def _ransac_options(threshold_px: float, settings: RansacSettings) -> dict:
         # Never ask for more minimum than maximum (PoseLib would run the minimum).
         "min_iterations": min(int(settings.min_iterations), int(settings.max_iterations)),
         "dyn_num_trials_mult": float(settings.trials_multiplier),
+        "progressive_sampling": bool(settings.progressive),
     }
 
 
