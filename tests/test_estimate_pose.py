@@ -264,3 +264,20 @@ def test_kusvod2_fundamental_fits_the_verified_points(shared_data):
         raw = loadmat(root / f"{name}_vpts.mat", squeeze_me=True, struct_as_record=False)["validation"].pts
         va, vb = (raw[0:2] / raw[2]).T, (raw[3:5] / raw[5]).T
         assert np.median(symmetric_epipolar_distance(result.F, va, vb)) < 1.0, name
+
+
+@pytest.mark.parametrize(
+    "settings",
+    [
+        RansacSettings(progressive=False),
+        RansacSettings(trials_multiplier=1.0, min_iterations=100),
+        RansacSettings(max_iterations=50, min_iterations=1000),  # the minimum is capped by the maximum
+        RansacSettings(refine=False, confidence=0.99),
+    ],
+)
+def test_ransac_settings_are_honoured_and_still_recover_the_pose(settings):
+    scene = make_scene(seed=117, n_points=300, noise_px=0.5, outlier_ratio=0.3)
+    result = estimate_pose(scene.pts1, scene.pts2, scene.K1, scene.K2, settings=settings)
+    assert result.ok and pose_error_deg(result.R, result.t, scene.R, scene.t) < 1.0
+    if settings.max_iterations == 50:
+        assert result.fit.iterations <= 50
