@@ -21,15 +21,14 @@ class RansacSettings:
             the time at the same AUC on both pose sets of benchmarks/pose.py (LO-RANSAC's local
             optimization finds the model long before the 1000th sample).
         trials_multiplier: PoseLib multiplies the adaptive number of iterations by this (its default
-            is 3). On the fixed SIFT 4000 matches of benchmarks/pose.py 2 kept every AUC at about 0.7x
-            the time (1 lost 0.1 AUC@5 on KITTI). On analyze's own (SIFT 2000, 512 px) fountain matches,
-            AUC@5 over seeds 0-4 averaged 93.8 / 95.1 / 95.8 for 1 / 2 / 3, and KITTI 92.7-92.8 for all:
-            2 is the compromise with the time target. OpenCV has no such factor.
+            is 3); 1 is the textbook stopping rule at ``confidence``.
         progressive: PROSAC sampling (Chum & Matas 2005) in PoseLib: minimal samples are drawn from
             the first matches first, so matches should come best first, as ``features.match`` returns
-            them (by descriptor distance); in any other order it is close to uniform sampling. On
-            analyze's fountain matches it made AUC@5 steady over seeds (95.1-96.3, mean 95.6) where
-            uniform sampling gave 93.0-96.4; the fixed-match AUCs did not change.
+            them (by descriptor distance); in any other order it is close to uniform sampling.
+            Measured on analyze's own matches (SIFT 2000, 512 px), AUC@5 over seeds 0-4 (mean):
+            uniform x3 95.8, x2 95.1 (93.0-96.4), x1 93.8 on fountain; PROSAC x2 95.6, x1 95.4
+            (95.1-95.7), and 92.7-93.0 on KITTI for all. On the fixed SIFT 4000 matches all of them
+            equal PoseLib's defaults except uniform x1 (-0.1 on KITTI). PROSAC x1 is the fastest.
         refine: polish every model with a non-linear refinement on its inliers (PoseLib's
             ``refine_relative_pose`` / ``refine_fundamental`` / ``refine_homography``) when the
             backend does not do it itself (OpenCV).
@@ -39,7 +38,7 @@ class RansacSettings:
     confidence: float = 0.9999
     max_iterations: int = 10000
     min_iterations: int = 0
-    trials_multiplier: float = 2.0
+    trials_multiplier: float = 1.0
     progressive: bool = True
     refine: bool = True
 
