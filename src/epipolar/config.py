@@ -106,9 +106,10 @@ class AnalyzeOptions:
     """
 
     # Defaults chosen by benchmarks/pose.py (pipeline table): SIFT 2000 on a copy whose longer side
-    # is 512 px reached AUC@5 95.7 on fountain and 93.0 on KITTI, where ORB 4000 at full resolution
-    # reached 79.9 / 90.9 at more cost. OpenCV's SIFT doubles the image for its first octave, so
-    # 512 px is searched at 1024; larger working sides (640) gained < 2.5 AUC@5 for 1.5x the time.
+    # is 512 px reached AUC@5 95.5 on fountain and 92.7 on KITTI at 0.96x / 1.34x the guide's time;
+    # ORB 4000 at full resolution reached 76.6 / 91.1 at 1.5x / 1.9x the cost of SIFT. OpenCV's SIFT
+    # doubles the image for its first octave, so 512 px is searched at 1024; a 640 px side gained
+    # < 2.5 AUC@5 for 1.5x the time, 448 px lost 4-6 on fountain.
     features: str = "sift"
     max_features: int = 2000
     max_image_side: int | None = 512
