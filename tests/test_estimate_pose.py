@@ -281,3 +281,12 @@ def test_ransac_settings_are_honoured_and_still_recover_the_pose(settings):
     assert result.ok and pose_error_deg(result.R, result.t, scene.R, scene.t) < 1.0
     if settings.max_iterations == 50:
         assert result.fit.iterations <= 50
+
+
+@pytest.mark.parametrize("backend", ALL_BACKENDS)
+def test_minimal_point_counts_are_accepted(backend):
+    scene = make_scene(seed=118, n_points=7)
+    pose = estimate_pose(scene.pts1[:5], scene.pts2[:5], scene.K1, scene.K2, backend=backend)
+    assert pose.ok and pose.num_inliers == 5
+    f = estimate_fundamental(scene.pts1, scene.pts2, backend=backend)
+    assert f.ok and f.num_inliers == 7
