@@ -16,8 +16,10 @@ def _ransac_options(threshold_px: float, settings: RansacSettings) -> dict:
         "seed": int(settings.seed),
         "success_prob": float(settings.confidence),
         "max_iterations": int(settings.max_iterations),
-        # PoseLib's default of 1000 is also its floor; never ask for more minimum than maximum.
-        "min_iterations": min(1000, int(settings.max_iterations)),
+        # Never ask for more minimum than maximum (PoseLib would run the minimum).
+        "min_iterations": min(int(settings.min_iterations), int(settings.max_iterations)),
+        "dyn_num_trials_mult": float(settings.trials_multiplier),
+        "progressive_sampling": bool(settings.progressive),
     }
 
 
@@ -48,7 +50,7 @@ class PoseLibBackend:
         F = np.asarray(F, dtype=np.float64)
         if info.get("num_inliers", 0) == 0 or not np.all(np.isfinite(F)) or np.linalg.norm(F) == 0:
             return RawFit(message=_failed(info, "estimate_fundamental"), iterations=info.get("iterations"))
-        return RawFit([F], iterations=info.get("iterations"))
+        return RawFit([F], iterations=info.get("iterations"), refined=True)
 
     def essential(self, pts1, pts2, K1, K2, threshold_px, settings: RansacSettings) -> RawFit:
         pose, info = poselib.estimate_relative_pose(
@@ -60,11 +62,11 @@ class PoseLibBackend:
         if info.get("num_inliers", 0) == 0 or not np.isfinite(norm) or norm == 0:
             return RawFit(message=_failed(info, "estimate_relative_pose"), iterations=info.get("iterations"))
         t = t / norm
-        return RawFit([skew(t) @ R], iterations=info.get("iterations"), R=R, t=t)
+        return RawFit([skew(t) @ R], iterations=info.get("iterations"), R=R, t=t, refined=True)
 
     def homography(self, pts1, pts2, threshold_px, settings: RansacSettings) -> RawFit:
         H, info = poselib.estimate_homography(pts1, pts2, _ransac_options(threshold_px, settings), {})
         H = np.asarray(H, dtype=np.float64)
         if info.get("num_inliers", 0) == 0 or not np.all(np.isfinite(H)) or abs(np.linalg.det(H)) < 1e-300:
             return RawFit(message=_failed(info, "estimate_homography"), iterations=info.get("iterations"))
-        return RawFit([H], iterations=info.get("iterations"))
+        return RawFit([H], iterations=info.get("iterations"), refined=True)

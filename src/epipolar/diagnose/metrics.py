@@ -105,12 +105,19 @@ def basic_metrics(inp: Inputs, distinct: np.ndarray) -> dict:
             else pose.num_in_front / len(pose.in_front)
         )
         if pose.num_in_front:
-            angles = np.sort(pose.angles_deg[pose.in_front])[::-1]
-            m["median_triangulation_angle_deg"] = float(np.median(angles))
-            # ORB-SLAM's initializer (Initializer::CheckRT) takes the 50th-largest parallax of the
-            # points in front: a few dozen well-triangulated points fix the translation direction.
-            m["parallax_deg"] = float(angles[min(50, angles.size - 1)])
+            m["median_triangulation_angle_deg"] = float(np.median(pose.angles_deg[pose.in_front]))
+            m["parallax_deg"] = parallax_deg(pose)
     return m
+
+
+def parallax_deg(pose: Pose) -> float | None:
+    """The 50th-largest triangulation angle (deg) of the points in front of both cameras.
+
+    ORB-SLAM's initializer (Initializer::CheckRT) uses it: a few dozen well-triangulated points fix
+    the translation direction, whatever the many distant ones do. None when no point is in front.
+    """
+    angles = np.sort(pose.angles_deg[pose.in_front])[::-1]
+    return float(angles[min(50, angles.size - 1)]) if angles.size else None
 
 
 def _count(fit: ModelFit | None, distinct: np.ndarray) -> int | None:
