@@ -85,11 +85,30 @@ def test_bad_inputs_exit_2_with_one_line(pair_files, tmp_path):
         assert "Traceback" not in proc.stderr
 
 
-def test_usage_errors_exit_2(pair_files):
+def test_usage_errors_exit_2_with_one_line(pair_files):
     folder, _ = pair_files
-    proc = run("analyze", folder / "a.png", folder / "b.png", "--features", "surf")
-    assert proc.returncode == 2
-    assert run("analyze").returncode == 2
+    for args in (
+        ("analyze", folder / "a.png", folder / "b.png", "--features", "surf"),
+        ("analyze", folder / "a.png", folder / "b.png", "--threshold", "abc"),
+        ("analyze", folder / "a.png", folder / "b.png", "--no-such-flag"),
+        ("analyze",),
+        ("no-such-command",),
+    ):
+        proc = run(*args)
+        assert proc.returncode == 2, args
+        lines = [line for line in proc.stderr.splitlines() if line.strip()]
+        assert len(lines) == 1 and lines[0].startswith("error: ") and "--help" in lines[0], proc.stderr
+
+
+def test_max_pixels_limits_and_raises_the_image_size(pair_files):
+    folder, K = pair_files
+    image = cv2.imread(str(folder / "a.png"))
+    pixels = image.shape[0] * image.shape[1]
+    proc = run("analyze", folder / "a.png", folder / "b.png", "--K", K, "--max-pixels", pixels - 1, "-q")
+    assert proc.returncode == 2 and f"over the limit max_pixels={pixels - 1}" in proc.stderr
+    assert run(
+        "analyze", folder / "a.png", folder / "b.png", "--K", K, "--max-pixels", pixels, "-q"
+    ).returncode in (0, 1)
 
 
 def test_debug_shows_the_traceback(tmp_path, pair_files):

@@ -73,12 +73,19 @@ EXIT_RELIABLE, EXIT_GATE, EXIT_INPUT = 0, 1, 2
 
 
 def guarded(command):
-    """Turn every error into one line on stderr and exit code 2 (traceback only with --debug)."""
+    """Turn every error into one line on stderr and exit code 2 (traceback only with --debug).
+
+    A command with a ``max_pixels`` parameter (``MaxPixelsOption``) runs inside
+    ``io.images.pixel_limit(max_pixels)``: every image it opens is held to that limit.
+    """
 
     @functools.wraps(command)
     def wrapper(*args, **kwargs):
+        from epipolar.io.images import DEFAULT_MAX_PIXELS, pixel_limit
+
         try:
-            return command(*args, **kwargs)
+            with pixel_limit(kwargs.get("max_pixels") or DEFAULT_MAX_PIXELS):
+                return command(*args, **kwargs)
         except (typer.Exit, typer.Abort, SystemExit):
             raise
         except EpipolarError as exc:
@@ -177,3 +184,9 @@ Camera2Option = Annotated[
     Path | None, typer.Option("--camera2", help="Calibration file of camera 2 (default: camera 1).")
 ]
 K2Option = Annotated[str | None, typer.Option("--K2", help="Camera 2 intrinsics 'fx,fy,cx,cy'.")]
+MaxPixelsOption = Annotated[
+    int,
+    typer.Option(
+        "--max-pixels", min=1, help="Refuse images over this many pixels, from the header (default 100 MP)."
+    ),
+]

@@ -17,6 +17,7 @@ from epipolar.cli.common import (
     FeatureName,
     K2Option,
     KOption,
+    MaxPixelsOption,
     PresetName,
     app,
     as_cli_option_error,
@@ -48,6 +49,7 @@ def report(
     preset: Annotated[PresetName | None, typer.Option(help="Named option preset.")] = None,
     seed: Annotated[int | None, typer.Option(help="RANSAC seed.")] = None,
     figures: FiguresOption = None,
+    max_pixels: MaxPixelsOption = 100_000_000,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No summary.")] = False,
 ) -> None:
     """Analyze two images and write one self-contained interactive HTML report.

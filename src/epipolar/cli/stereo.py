@@ -19,6 +19,7 @@ from epipolar.cli.common import (
     EXIT_RELIABLE,
     Camera2Option,
     CameraOption,
+    MaxPixelsOption,
     app,
     check_writable,
     guarded,
@@ -70,6 +71,7 @@ def calibrate(
     marker: Annotated[float | None, typer.Option(help="ChArUco marker side (default 0.75 square).")] = None,
     dictionary: Annotated[str, typer.Option(help="ChArUco dictionary, e.g. 5x5_100.")] = "5x5_100",
     ros_dir: Annotated[Path | None, typer.Option(help="Also write ROS camera_info YAML files here.")] = None,
+    max_pixels: MaxPixelsOption = 100_000_000,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No summary.")] = False,
 ) -> None:
     """Calibrate a camera (--left) or a stereo rig (--left and --right) from board images."""
@@ -149,6 +151,7 @@ def rectify(
     camera: CameraOption = None,
     camera2: Camera2Option = None,
     step: Annotated[int, typer.Option(help="Overlay line spacing, px.")] = 32,
+    max_pixels: MaxPixelsOption = 100_000_000,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No summary.")] = False,
 ) -> None:
     """Rectify a pair with a calibrated rig, or from F when no --rig is given, and check |dy|.
@@ -254,6 +257,7 @@ def depth(
     report: Annotated[
         bool, typer.Option(help="Also write report.html: verdict, rectified pair, disparity, 3D view.")
     ] = False,
+    max_pixels: MaxPixelsOption = 100_000_000,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No summary.")] = False,
 ) -> None:
     """Dense disparity, depth and a coloured point cloud of a stereo pair."""

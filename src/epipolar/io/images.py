@@ -12,12 +12,15 @@ a calibration refers to.
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import os
 import re
 import struct
 import sys
 import tempfile
 import threading
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +32,9 @@ from epipolar.validation import check_positive
 
 #: Default limit on width * height of a decoded image (100 megapixels, about 300 MB as BGR).
 DEFAULT_MAX_PIXELS = 100_000_000
+
+#: The limit ``load_image`` applies when none is passed; ``pixel_limit`` changes it for a block.
+_PIXEL_LIMIT: contextvars.ContextVar[int] = contextvars.ContextVar("max_pixels", default=DEFAULT_MAX_PIXELS)
 
 _SHAPES = "(H, W), (H, W, 1), (H, W, 3) or (H, W, 4)"
 _SUFFIX_FORMAT = {
@@ -56,11 +62,29 @@ _SUFFIX_FORMAT = {
 _SUPPORTED = "PNG, JPEG, TIFF, BMP, WebP, PNM/PAM, GIF, JPEG 2000, AVIF, Sun raster"
 
 
+@contextlib.contextmanager
+def pixel_limit(max_pixels: int) -> Iterator[None]:
+    """Within this block, ``load_image`` refuses files over ``max_pixels`` (instead of 100 MP).
+
+    Every image the pipeline opens goes through ``load_image``, so one block sets the limit for a
+    whole command (``--max-pixels``) without passing it through each function.
+
+    >>> with pixel_limit(400_000_000):
+    ...     pass  # analyze(...) may now open images of up to 400 MP
+    """
+    limit = int(check_positive(max_pixels, "max_pixels"))
+    token = _PIXEL_LIMIT.set(limit)
+    try:
+        yield
+    finally:
+        _PIXEL_LIMIT.reset(token)
+
+
 def load_image(
     source: str | os.PathLike[str] | np.ndarray,
     name: str = "image",
     *,
-    max_pixels: int = DEFAULT_MAX_PIXELS,
+    max_pixels: int | None = None,
     rgb: bool = False,
 ) -> np.ndarray:
     """Load an image file, or validate an image array, as uint8 grey or BGR.
@@ -73,9 +97,10 @@ def load_image(
         ``rgb=True``.
     name : str
         Argument name used in error messages (``"image1"``...).
-    max_pixels : int
+    max_pixels : int, optional
         Files whose header announces more than ``max_pixels`` = width * height are refused before
-        decoding. Not applied to arrays, which are already in memory.
+        decoding. Not applied to arrays, which are already in memory. Default: the limit of the
+        enclosing ``pixel_limit(...)`` block, else ``DEFAULT_MAX_PIXELS`` (100 MP).
     rgb : bool
         The array is RGB(A) (scikit-image, PIL, matplotlib): convert it to BGR. Files are always decoded
         to BGR and ignore this flag.
@@ -95,7 +120,7 @@ def load_image(
     if isinstance(source, np.ndarray):
         return _from_array(source, name, rgb)
     if isinstance(source, (str, os.PathLike)):
-        limit = int(check_positive(max_pixels, "max_pixels"))
+        limit = _PIXEL_LIMIT.get() if max_pixels is None else int(check_positive(max_pixels, "max_pixels"))
         return _from_file(Path(source), name, limit)
     raise ImageError(f"{name}: expected an image path or a numpy array, got {type(source).__name__}")
 
