@@ -1,0 +1,125 @@
+"""On-disk feature cache: each image's keypoints and descriptors computed once, reused by every pair.
+
+An entry is keyed by the SHA-256 of the image file's bytes and by the feature settings (detector,
+budget, working resolution), so a renamed copy hits and an edited image misses. Entries are written
+to a temporary file in the same folder and moved into place with ``os.replace``, which is atomic on
+POSIX file systems (and on NFS for a rename within one folder): concurrent writers of the same entry
+write the same bytes and the last rename wins, and a reader never sees half a file. The folder can
+therefore be shared by every worker of a cluster.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from epipolar.config import AnalyzeOptions
+from epipolar.features import Features, detect
+from epipolar.io.images import image_size, load_image
+
+#: Bump when the stored layout or the detection code changes in a way that alters features.
+CACHE_VERSION = 1
+
+
+@dataclass(frozen=True)
+class FeatureSettings:
+    """The options that determine an image's features (the rest of AnalyzeOptions does not)."""
+
+    detector: str = "orb"
+    max_features: int = 4000
+    max_image_side: int | None = None
+
+    @classmethod
+    def from_options(cls, options: AnalyzeOptions) -> FeatureSettings:
+        return cls(options.features, options.max_features, options.max_image_side)
+
+    @property
+    def tag(self) -> str:
+        """Folder name of these settings in the cache, e.g. ``orb-4000-full-v1``."""
+        side = "full" if self.max_image_side is None else str(self.max_image_side)
+        return f"{self.detector}-{self.max_features}-{side}-v{CACHE_VERSION}"
+
+
+def file_digest(path: str | Path) -> str:
+    """SHA-256 hex digest of a file's bytes."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+class FeatureCache:
+    """Features stored under ``root/<settings tag>/<digest[:2]>/<digest>.npz``."""
+
+    def __init__(self, root: str | Path, settings: FeatureSettings) -> None:
+        self.root = Path(root)
+        self.settings = settings
+
+    def path(self, digest: str) -> Path:
+        return self.root / self.settings.tag / digest[:2] / f"{digest}.npz"
+
+    def load(self, digest: str) -> tuple[Features, tuple[int, int]] | None:
+        """The cached features and image size (width, height), or None when absent or unreadable."""
+        try:
+            with np.load(self.path(digest), allow_pickle=False) as data:
+                meta = json.loads(bytes(data["meta"]).decode("utf-8"))
+                features = Features(
+                    data["pts"], data["descriptors"], data["responses"], data["sizes"], meta["detector"]
+                )
+        except (OSError, KeyError, ValueError, zipfile.BadZipFile):
+            return None
+        if meta.get("settings") != self.settings.tag:
+            return None
+        return features, (int(meta["size"][0]), int(meta["size"][1]))
+
+    def store(self, digest: str, features: Features, size: tuple[int, int]) -> None:
+        target = self.path(digest)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        meta = {"detector": features.detector, "settings": self.settings.tag, "size": list(size)}
+        fd, temp = tempfile.mkstemp(prefix=f".{digest[:16]}-", suffix=".tmp", dir=target.parent)
+        try:
+            with os.fdopen(fd, "wb") as handle:
+                np.savez(
+                    handle,
+                    pts=features.pts,
+                    descriptors=features.descriptors,
+                    responses=features.responses,
+                    sizes=features.sizes,
+                    meta=np.frombuffer(json.dumps(meta).encode("utf-8"), dtype=np.uint8),
+                )
+                handle.flush()
+                os.fsync(handle.fileno())
+            os.replace(temp, target)
+        except BaseException:
+            Path(temp).unlink(missing_ok=True)
+            raise
+
+    def features_of(self, path: str | Path) -> tuple[str, tuple[int, int], bool]:
+        """Make sure the image's features are cached: ``(digest, (width, height), computed)``.
+
+        ``computed`` is True when this call ran the detector (a cache miss).
+        """
+        try:
+            digest = file_digest(path)
+        except OSError:
+            load_image(path, "image")  # raises the loader's one-line ImageError (missing, unreadable)
+            raise
+        cached = self.load(digest)
+        if cached is not None:
+            return digest, cached[1], False
+        from epipolar.twoview import _working_gray  # the exact working image analyze() detects on
+
+        image = load_image(path, "image")
+        gray, scale = _working_gray(image, self.settings.max_image_side)
+        features = detect(gray, self.settings.detector, self.settings.max_features, scale=scale)
+        size = image_size(image)
+        self.store(digest, features, size)
+        return digest, size, True

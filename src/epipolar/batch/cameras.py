@@ -1,0 +1,94 @@
+"""Which camera took which image of a batch: one camera for all, or a map file naming each image's.
+
+A map file is JSON or YAML: a mapping from image name (as in the pair list) to either a calibration
+file (path relative to the map file; any format ``epipolar.io.calibration.load_camera`` reads) or
+inline intrinsics ``{fx, fy, cx, cy[, dist, width, height]}``. The key ``"*"`` is the camera of every
+image not listed. Without any camera the batch is uncalibrated (F and H only).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from epipolar.camera import Camera
+from epipolar.errors import CalibrationError, InputError
+
+_INLINE = {"fx", "fy", "cx", "cy", "dist", "width", "height"}
+
+
+@dataclass(frozen=True)
+class CameraSet:
+    """Cameras of a batch: ``per_image`` by image name, ``default`` for the others (None: uncalibrated)."""
+
+    default: Camera | None = None
+    per_image: dict[str, Camera] = field(default_factory=dict)
+
+    def camera_of(self, name: str) -> Camera | None:
+        return self.per_image.get(name, self.default)
+
+    def check_covers(self, names: list[str]) -> None:
+        """Refuse a map that calibrates some images and leaves others without a camera."""
+        if self.default is not None or not self.per_image:
+            return
+        missing = [n for n in names if n not in self.per_image]
+        if missing:
+            more = f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""
+            raise InputError(
+                f"--cameras: no camera for image {missing[0]!r}{more}; list it or add a '*' default"
+            )
+
+
+def load_camera_map(path: str | Path) -> CameraSet:
+    """Read a camera map file (see the module docstring)."""
+    from epipolar.io.calibration import load_camera
+
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError(f"--cameras: file not found: {p}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"--cameras: cannot read {p}: {getattr(exc, 'strerror', None) or exc}") from None
+    try:
+        tree = json.loads(text) if p.suffix.lower() == ".json" else yaml.safe_load(text)
+    except (ValueError, yaml.YAMLError) as exc:
+        raise InputError(f"--cameras: {p} is not valid JSON / YAML: {str(exc).splitlines()[0]}") from None
+    if not isinstance(tree, Mapping) or not tree:
+        raise InputError(f"--cameras: expected a mapping 'image name: camera' in {p}")
+    cameras: dict[str, Camera] = {}
+    loaded: dict[Path, Camera] = {}
+    for name, value in tree.items():
+        if isinstance(value, str):
+            file = (p.parent / value).resolve()
+            if file not in loaded:
+                loaded[file] = load_camera(file)
+            cameras[str(name)] = loaded[file]
+        elif isinstance(value, Mapping):
+            cameras[str(name)] = _inline(value, p, str(name))
+        else:
+            raise InputError(
+                f"--cameras: {p}: {name!r}: expected a calibration file name or {{fx, fy, cx, cy}}, "
+                f"got {type(value).__name__}"
+            )
+    default = cameras.pop("*", None)
+    return CameraSet(default, cameras)
+
+
+def _inline(value: Mapping[str, Any], p: Path, name: str) -> Camera:
+    unknown = sorted(set(map(str, value)) - _INLINE)
+    missing = sorted({"fx", "fy", "cx", "cy"} - set(map(str, value)))
+    if unknown or missing:
+        problem = f"unknown key(s) {', '.join(unknown)}" if unknown else f"missing {', '.join(missing)}"
+        raise CalibrationError(
+            f"--cameras: {p}: {name!r}: {problem}; expected fx, fy, cx, cy[, dist, width, height]"
+        )
+    size = (value["width"], value["height"]) if "width" in value and "height" in value else None
+    return Camera.from_intrinsics(
+        value["fx"], value["fy"], value["cx"], value["cy"], dist=value.get("dist"), image_size=size, name=name
+    )

@@ -1,0 +1,322 @@
+"""Run a batch: detection once per image, then every pair, on Dask or a local process pool.
+
+Scheduling: each distinct image gets one detection task; each pair task depends on the detection
+tasks of its two images (Dask passes their small results, the features themselves go through the
+shared cache). So an image is detected exactly once whatever the number of workers, and a pair
+starts as soon as its two images are ready. Pair tasks are submitted in a window of a few per
+worker, so a million-pair list does not sit in the scheduler at once, and results are taken as they
+complete (``distributed.as_completed``) by the driver, the only writer of the results file.
+"""
+
+from __future__ import annotations
+
+import itertools
+import logging
+import os
+import time
+import uuid
+from collections.abc import Callable, Iterator
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from epipolar.batch.cache import FeatureSettings
+from epipolar.batch.cameras import CameraSet
+from epipolar.batch.pairs import Pair, unique_images
+from epipolar.batch.results import ResultsLog
+from epipolar.batch.tasks import (
+    SINGLE_THREAD_ENV,
+    detect_task,
+    error_record,
+    error_row,
+    pair_task,
+    pin_threads,
+)
+from epipolar.config import AnalyzeOptions
+from epipolar.errors import InputError
+
+EXECUTORS = ("dask", "processes")
+
+
+@dataclass
+class BatchStats:
+    """What one run did.
+
+    Attributes:
+        total: pairs in the list; skipped: already in the results file; ran: computed this run.
+        errors: error rows written this run.
+        images: distinct images this run needed; detections: of them, detected now (cache misses);
+            cache_hits: found in the cache.
+        seconds: wall time of the run (start of the cluster excluded); workers: pid -> peak RSS (MB).
+        truncated: bytes of a torn last line cut from the results file on opening.
+    """
+
+    total: int = 0
+    skipped: int = 0
+    ran: int = 0
+    errors: int = 0
+    images: int = 0
+    detections: int = 0
+    cache_hits: int = 0
+    seconds: float = 0.0
+    workers: dict[str, float] = field(default_factory=dict)
+    truncated: int = 0
+
+    @property
+    def pairs_per_second(self) -> float:
+        return self.ran / self.seconds if self.seconds > 0 else 0.0
+
+    def note_worker(self, stats: dict[str, Any]) -> None:
+        key = f"{stats['host']}:{stats['pid']}"
+        self.workers[key] = max(self.workers.get(key, 0.0), stats["maxrss_mb"])
+
+    def to_dict(self) -> dict[str, Any]:
+        out = {k: v for k, v in self.__dict__.items()}
+        out["pairs_per_second"] = self.pairs_per_second
+        return out
+
+
+def default_workers() -> int:
+    """Cores this process may use (the affinity mask, not the machine's total)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def run_batch(
+    pairs: list[Pair],
+    images_root: str | Path,
+    results_path: str | Path,
+    *,
+    cameras: CameraSet | None = None,
+    options: AnalyzeOptions | None = None,
+    cache_root: str | Path | None = None,
+    executor: str = "dask",
+    workers: int | None = None,
+    scheduler: str | None = None,
+    retry_errors: bool = False,
+    on_start: Callable[[int], None] | None = None,
+    on_row: Callable[[dict[str, Any]], None] | None = None,
+) -> BatchStats:
+    """Run every pair not yet in ``results_path`` and append one row per pair to it.
+
+    Args:
+        pairs: the pair list (``read_pairs``); images are ``images_root / name``.
+        results_path: the JSONL results file, created or resumed.
+        cameras: cameras by image name (None: uncalibrated).
+        options: analyze options (default ``AnalyzeOptions()``).
+        cache_root: the feature cache folder (default: ``<results_path>.features`` beside it).
+        executor: "dask" (an embedded LocalCluster, or ``scheduler``) or "processes" (a local
+            ``ProcessPoolExecutor``, same tasks; used to measure Dask's overhead).
+        workers: worker processes of an embedded cluster or pool (default: the usable cores).
+        scheduler: address of an existing Dask scheduler, e.g. "tcp://host:8786" (Dask only).
+        retry_errors: drop error rows from the results file and run those pairs again.
+        on_start: called with the number of pairs to run, before the first one.
+        on_row: called with each row once it is durably written.
+    """
+    if executor not in EXECUTORS:
+        raise InputError(f"executor: expected one of {', '.join(EXECUTORS)}, got {executor!r}")
+    if workers is not None and workers < 1:
+        raise InputError(f"--workers: expected an integer >= 1, got {workers}")
+    if scheduler is not None and executor != "dask":
+        raise InputError("scheduler: only the dask executor connects to a scheduler")
+    options = options or AnalyzeOptions()
+    cameras = cameras or CameraSet()
+    root = Path(images_root)
+    if not root.is_dir():
+        raise InputError(f"--images: expected a folder, got {root}")
+    results_path = Path(results_path)
+    cache = (
+        Path(cache_root)
+        if cache_root is not None
+        else results_path.with_name(results_path.name + ".features")
+    )
+    cameras.check_covers(unique_images(pairs))
+    settings = FeatureSettings.from_options(options)
+    stats = BatchStats(total=len(pairs))
+    with ResultsLog(results_path, retry_errors=retry_errors) as log:
+        stats.truncated = log.truncated
+        todo = [pair for pair in pairs if not log.done(pair.key)]
+        stats.skipped = len(pairs) - len(todo)
+        stats.images = len(unique_images(todo))
+        if on_start is not None:
+            on_start(len(todo))
+        if not todo:
+            return stats
+        job = _Job(root, cameras, options, settings, str(cache))
+        run = _run_dask if executor == "dask" else _run_processes
+        for row, worker, detections in run(job, todo, workers, scheduler, stats):
+            if worker is not None:
+                stats.note_worker(worker)
+            for detected in detections:
+                stats.note_worker(detected["worker"])
+                if detected["error"] is None:
+                    stats.detections += int(detected["computed"])
+                    stats.cache_hits += int(not detected["computed"])
+            if row is None:
+                continue
+            log.append(row)
+            stats.ran += 1
+            stats.errors += row["status"] == "error"
+            if on_row is not None:
+                on_row(row)
+    return stats
+
+
+@dataclass(frozen=True)
+class _Job:
+    root: Path
+    cameras: CameraSet
+    options: AnalyzeOptions
+    settings: FeatureSettings
+    cache: str
+
+    def detect_args(self, name: str) -> tuple:
+        return (name, str(self.root / name), self.settings, self.cache)
+
+    def pair_args(self, pair: Pair, detected1: Any, detected2: Any) -> tuple:
+        return (
+            pair.name1,
+            pair.name2,
+            str(self.root / pair.name1),
+            str(self.root / pair.name2),
+            detected1,
+            detected2,
+            self.cameras.camera_of(pair.name1),
+            self.cameras.camera_of(pair.name2),
+            self.options,
+            self.cache,
+        )
+
+
+#: (row or None, worker stats or None, finished detections) as the runners yield them.
+_Event = tuple[dict[str, Any] | None, dict[str, Any] | None, list[dict[str, Any]]]
+
+
+@contextmanager
+def _single_thread_env() -> Iterator[None]:
+    """Workers started inside inherit one-thread BLAS / OpenMP settings (unless the user set them)."""
+    saved = {name: os.environ.get(name) for name in SINGLE_THREAD_ENV}
+    for name, value in SINGLE_THREAD_ENV.items():
+        os.environ.setdefault(name, value)
+    try:
+        yield
+    finally:
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
+
+
+@contextmanager
+def dask_client(workers: int | None = None, scheduler: str | None = None):
+    """A ``distributed.Client`` on ``scheduler``, or on an embedded LocalCluster of ``workers``
+    single-threaded processes (closed on exit)."""
+    from distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        try:
+            client = Client(scheduler, timeout="20s")
+        except (OSError, TimeoutError) as exc:
+            raise InputError(f"--scheduler: cannot connect to {scheduler}: {exc}") from None
+        with client:
+            yield client
+        return
+    with _single_thread_env():
+        cluster = LocalCluster(
+            n_workers=workers or default_workers(),
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            silence_logs=logging.ERROR,
+        )
+    with cluster, Client(cluster) as client:
+        yield client
+
+
+def _run_dask(job: _Job, todo: list[Pair], workers, scheduler, stats: BatchStats) -> Iterator[_Event]:
+    from distributed import as_completed
+
+    with dask_client(workers, scheduler) as client:
+        started = time.perf_counter()
+        window = 4 * max(1, len(client.scheduler_info(n_workers=-1)["workers"])) + 8
+        token = uuid.uuid4().hex[:12]
+        detections: dict[str, Any] = {}
+        pair_of: dict[str, Pair] = {}
+
+        def detection(name: str):
+            if name not in detections:
+                detections[name] = client.submit(
+                    detect_task, *job.detect_args(name), key=f"epipolar-detect-{token}-{len(detections)}"
+                )
+            return detections[name]
+
+        def submit(pair: Pair):
+            future = client.submit(
+                pair_task,
+                *job.pair_args(pair, detection(pair.name1), detection(pair.name2)),
+                key=f"epipolar-pair-{token}-{len(pair_of)}",
+            )
+            pair_of[future.key] = pair
+            return future
+
+        queue = iter(todo)
+        running = as_completed([submit(pair) for pair in itertools.islice(queue, window)])
+        for future in running:
+            pair = pair_of.pop(future.key)
+            try:
+                row, worker = future.result()
+            except Exception as exc:  # a worker died (KilledWorker) or the task could not run
+                row, worker = error_row(pair.name1, pair.name2, error_record(exc)), None
+            future.release()
+            following = next(queue, None)
+            if following is not None:
+                running.add(submit(following))
+            stats.seconds = time.perf_counter() - started
+            yield row, worker, []
+        finished = []
+        for name, future in detections.items():
+            try:
+                finished.append(future.result())
+            except Exception as exc:
+                finished.append({"name": name, "error": error_record(exc), "computed": False, "worker": None})
+        stats.seconds = time.perf_counter() - started
+        yield None, None, [d for d in finished if d.get("worker") is not None]
+
+
+def _run_processes(job: _Job, todo: list[Pair], workers, scheduler, stats: BatchStats) -> Iterator[_Event]:
+    import multiprocessing
+
+    context = multiprocessing.get_context("spawn")  # fork would copy the driver's thread pools
+    with _single_thread_env():
+        pool = ProcessPoolExecutor(workers or default_workers(), mp_context=context, initializer=pin_threads)
+    with pool:
+        pool.submit(pin_threads).result()  # start the workers before the clock, as for Dask
+        started = time.perf_counter()
+        names = unique_images(todo)
+        futures = [pool.submit(detect_task, *job.detect_args(name)) for name in names]
+        detected = {name: future.result() for name, future in zip(names, futures, strict=True)}
+        yield None, None, list(detected.values())
+        queue = iter(todo)
+        window = 4 * (workers or default_workers()) + 8
+        pending = {}
+        for pair in itertools.islice(queue, window):
+            pending[
+                pool.submit(pair_task, *job.pair_args(pair, detected[pair.name1], detected[pair.name2]))
+            ] = pair
+        while pending:
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for future in done:
+                pair = pending.pop(future)
+                try:
+                    row, worker = future.result()
+                except Exception as exc:  # a worker process died
+                    row, worker = error_row(pair.name1, pair.name2, error_record(exc)), None
+                following = next(queue, None)
+                if following is not None:
+                    args = job.pair_args(following, detected[following.name1], detected[following.name2])
+                    pending[pool.submit(pair_task, *args)] = following
+                stats.seconds = time.perf_counter() - started
+                yield row, worker, []

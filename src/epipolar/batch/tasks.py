@@ -1,0 +1,137 @@
+"""The two functions a batch runs on its workers (Dask or a process pool): plain, picklable, and
+never raising for a bad image or pair, so one failure becomes one row instead of stopping the run.
+
+Phase 1, ``detect_task``: one call per distinct image, puts its features in the shared cache.
+Phase 2, ``pair_task``: reads both images' features from the cache, matches them and runs ``analyze``
+on the matches; it never detects, so an image costs one detection however many pairs use it.
+"""
+
+from __future__ import annotations
+
+import os
+import resource
+import sys
+import time
+import traceback
+from typing import Any
+
+from epipolar.batch.cache import FeatureCache, FeatureSettings
+from epipolar.camera import Camera
+from epipolar.config import AnalyzeOptions
+
+#: Environment that keeps one worker process on one core: OpenMP / BLAS pools of one thread.
+SINGLE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
+def pin_threads() -> None:
+    """One compute thread per worker process: N workers on N cores must not oversubscribe them.
+
+    OpenCV's pool is set here; BLAS pools read SINGLE_THREAD_ENV at import, so the driver sets it
+    before starting workers (Dask's nanny also sets it by default).
+    """
+    import cv2
+
+    for name, value in SINGLE_THREAD_ENV.items():
+        os.environ.setdefault(name, value)
+    if cv2.getNumThreads() != 1:
+        cv2.setNumThreads(1)
+
+
+def worker_stats() -> dict[str, Any]:
+    """The calling process's id and peak resident memory so far (MB)."""
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    scale = 1 / 2**20 if sys.platform == "darwin" else 1 / 1024  # bytes on macOS, kB on Linux
+    return {"pid": os.getpid(), "host": os.uname().nodename, "maxrss_mb": round(peak * scale, 1)}
+
+
+def error_record(exc: BaseException) -> dict[str, str]:
+    """``{type, message}`` of an exception, one line; a bug of ours also keeps its last frame."""
+    from epipolar.errors import EpipolarError
+
+    message = str(exc).strip().splitlines()[0] if str(exc).strip() else repr(exc)
+    record = {"type": type(exc).__name__, "message": message}
+    if not isinstance(exc, EpipolarError):
+        frames = traceback.extract_tb(exc.__traceback__)
+        if frames:
+            record["where"] = f"{frames[-1].filename}:{frames[-1].lineno}"
+    return record
+
+
+def detect_task(name: str, path: str, settings: FeatureSettings, cache_root: str) -> dict[str, Any]:
+    """Cache one image's features. Returns ``{name, digest, size, computed, seconds, error, worker}``."""
+    pin_threads()
+    tic = time.perf_counter()
+    out: dict[str, Any] = {"name": name, "digest": None, "size": None, "computed": False, "error": None}
+    try:
+        digest, size, computed = FeatureCache(cache_root, settings).features_of(path)
+        out.update(digest=digest, size=list(size), computed=computed)
+    except Exception as exc:  # one bad image must not stop the batch: its pairs get error rows
+        out["error"] = error_record(exc)
+    out["seconds"] = time.perf_counter() - tic
+    out["worker"] = worker_stats()
+    return out
+
+
+def error_row(name1: str, name2: str, error: dict[str, str], seconds: float = 0.0) -> dict[str, Any]:
+    return {
+        "pair": f"{name1} {name2}",
+        "image1": name1,
+        "image2": name2,
+        "status": "error",
+        "error": error,
+        "timings": {"total": seconds},
+    }
+
+
+def pair_task(
+    name1: str,
+    name2: str,
+    path1: str,
+    path2: str,
+    detected1: dict[str, Any],
+    detected2: dict[str, Any],
+    camera1: Camera | None,
+    camera2: Camera | None,
+    options: AnalyzeOptions,
+    cache_root: str,
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Analyze one pair from cached features. Returns ``(row, worker stats)``; never raises."""
+    from epipolar.features import match
+    from epipolar.twoview import analyze
+
+    pin_threads()
+    tic = time.perf_counter()
+    try:
+        for which, detected in (("image1", detected1), ("image2", detected2)):
+            if detected["error"] is not None:
+                error = dict(detected["error"])
+                error["message"] = f"{which} {detected['name']}: {error['message']}"
+                return error_row(name1, name2, error, time.perf_counter() - tic), worker_stats()
+        cache = FeatureCache(cache_root, FeatureSettings.from_options(options))
+        features = []
+        for detected in (detected1, detected2):
+            cached = cache.load(detected["digest"])
+            if cached is None:
+                raise FileNotFoundError(
+                    f"features of {detected['name']} are not in the cache {cache_root} "
+                    "(on a cluster the cache must be on storage every worker sees)"
+                )
+            features.append(cached[0])
+        loaded = time.perf_counter()
+        found = match(
+            features[0],
+            features[1],
+            ratio=options.ratio,
+            cross_check=options.cross_check,
+            top_k=options.top_k,
+        )
+        matched = time.perf_counter()
+        result = analyze(path1, path2, camera1, camera2, matches=found, options=options)
+        row: dict[str, Any] = {"pair": f"{name1} {name2}", "image1": name1, "image2": name2, "status": "ok"}
+        row.update(result.to_dict())
+        row["timings"] = dict(
+            row["timings"], features=loaded - tic, matching=matched - loaded, total=time.perf_counter() - tic
+        )
+        return row, worker_stats()
+    except Exception as exc:  # the row records the failure; the batch goes on
+        return error_row(name1, name2, error_record(exc), time.perf_counter() - tic), worker_stats()
