@@ -98,6 +98,8 @@ def run_batch(
     workers: int | None = None,
     scheduler: str | None = None,
     retry_errors: bool = False,
+    client: Any = None,
+    max_in_flight: int | None = None,
     on_start: Callable[[int], None] | None = None,
     on_row: Callable[[dict[str, Any]], None] | None = None,
 ) -> BatchStats:
@@ -114,6 +116,8 @@ def run_batch(
         workers: worker processes of an embedded cluster or pool (default: the usable cores).
         scheduler: address of an existing Dask scheduler, e.g. "tcp://host:8786" (Dask only).
         retry_errors: drop error rows from the results file and run those pairs again.
+        client: an open ``distributed.Client`` to run on (reused across calls; Dask only).
+        max_in_flight: pairs submitted at a time (default: 4 per worker + 8).
         on_start: called with the number of pairs to run, before the first one.
         on_row: called with each row once it is durably written.
     """
@@ -146,9 +150,12 @@ def run_batch(
             on_start(len(todo))
         if not todo:
             return stats
-        job = _Job(root, cameras, options, settings, str(cache))
-        run = _run_dask if executor == "dask" else _run_processes
-        for row, worker, detections in run(job, todo, workers, scheduler, stats):
+        job = _Job(root, cameras, options, settings, str(cache), max_in_flight)
+        if executor == "dask":
+            events = _run_dask(job, todo, workers, scheduler, stats, client)
+        else:
+            events = _run_processes(job, todo, workers, stats)
+        for row, worker, detections in events:
             if worker is not None:
                 stats.note_worker(worker)
             for detected in detections:
@@ -173,6 +180,10 @@ class _Job:
     options: AnalyzeOptions
     settings: FeatureSettings
     cache: str
+    max_in_flight: int | None = None
+
+    def window(self, workers: int) -> int:
+        return self.max_in_flight or 4 * max(1, workers) + 8
 
     def detect_args(self, name: str) -> tuple:
         return (name, str(self.root / name), self.settings, self.cache)
@@ -236,15 +247,21 @@ def dask_client(workers: int | None = None, scheduler: str | None = None):
         yield client
 
 
-def _run_dask(job: _Job, todo: list[Pair], workers, scheduler, stats: BatchStats) -> Iterator[_Event]:
+@contextmanager
+def _given(client: Any) -> Iterator[Any]:
+    yield client
+
+
+def _run_dask(job: _Job, todo: list[Pair], workers, scheduler, stats: BatchStats, given) -> Iterator[_Event]:
     from distributed import as_completed
 
-    with dask_client(workers, scheduler) as client:
+    with dask_client(workers, scheduler) if given is None else _given(given) as client:
         started = time.perf_counter()
-        window = 4 * max(1, len(client.scheduler_info(n_workers=-1)["workers"])) + 8
+        window = job.window(len(client.scheduler_info(n_workers=-1)["workers"]))
         token = uuid.uuid4().hex[:12]
         detections: dict[str, Any] = {}
         pair_of: dict[str, Pair] = {}
+        numbers = itertools.count()  # task keys must never repeat within a client
 
         def detection(name: str):
             if name not in detections:
@@ -257,7 +274,7 @@ def _run_dask(job: _Job, todo: list[Pair], workers, scheduler, stats: BatchStats
             future = client.submit(
                 pair_task,
                 *job.pair_args(pair, detection(pair.name1), detection(pair.name2)),
-                key=f"epipolar-pair-{token}-{len(pair_of)}",
+                key=f"epipolar-pair-{token}-{next(numbers)}",
             )
             pair_of[future.key] = pair
             return future
@@ -286,7 +303,7 @@ def _run_dask(job: _Job, todo: list[Pair], workers, scheduler, stats: BatchStats
         yield None, None, [d for d in finished if d.get("worker") is not None]
 
 
-def _run_processes(job: _Job, todo: list[Pair], workers, scheduler, stats: BatchStats) -> Iterator[_Event]:
+def _run_processes(job: _Job, todo: list[Pair], workers, stats: BatchStats) -> Iterator[_Event]:
     import multiprocessing
 
     context = multiprocessing.get_context("spawn")  # fork would copy the driver's thread pools
@@ -300,7 +317,7 @@ def _run_processes(job: _Job, todo: list[Pair], workers, scheduler, stats: Batch
         detected = {name: future.result() for name, future in zip(names, futures, strict=True)}
         yield None, None, list(detected.values())
         queue = iter(todo)
-        window = 4 * (workers or default_workers()) + 8
+        window = job.window(workers or default_workers())
         pending = {}
         for pair in itertools.islice(queue, window):
             pending[

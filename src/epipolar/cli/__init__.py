@@ -1,6 +1,7 @@
 """The ``epipolar`` command: one module per sub-command, all registered on ``common.app``."""
 
 from epipolar.cli import analyze as _analyze  # noqa: F401  (registers analyze, demo)
+from epipolar.cli import batch as _batch  # noqa: F401  (registers batch, sequence)
 from epipolar.cli.common import EXIT_GATE, EXIT_INPUT, EXIT_RELIABLE, app
 
 __all__ = ["EXIT_GATE", "EXIT_INPUT", "EXIT_RELIABLE", "app", "main"]
