@@ -390,3 +390,72 @@ def test_cli_batch_exit_codes(tmp_path, image_folder):
     assert proc.returncode == 1 and "ImageError" in proc.stdout  # an error row trips the default gate
     proc = _run("batch", tmp_path / "pairs.txt", *common, "--fail-on", "never", "-q")
     assert proc.returncode == 0 and proc.stdout == ""  # resumed: nothing to run, no gate
+
+
+# ------------------------------------------------------------------------------------- sequence
+def test_video_frames_are_extracted_once(tmp_path, image_folder):
+    from epipolar.batch.sequence import list_frames
+
+    folder, names, _ = image_folder
+    video = tmp_path / "clip.avi"
+    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"MJPG"), 10, (400, 300))
+    for name in names:
+        writer.write(cv2.imread(str(folder / name)))
+    writer.release()
+    root, frames = list_frames(video, tmp_path / "work")
+    assert (
+        frames == [f"frame_{i:06d}.png" for i in range(len(names))] and root == tmp_path / "work" / "frames"
+    )
+    assert list_frames(video, tmp_path / "work", every=2)[1] == frames[::2]
+    root, frames = list_frames(folder, tmp_path / "work")
+    assert frames == ["broken.png", *names]  # a folder: every image file, sorted by name
+    with pytest.raises(InputError, match="at least 2 frames"):
+        list_frames(folder, tmp_path / "work", every=100)
+
+
+def test_cli_sequence_picks_the_first_frame_with_enough_parallax(tmp_path, shared_data):
+    from epipolar.batch.sequence import good_for_initialization
+    from epipolar.bench.datasets import kitti_images
+
+    images = kitti_images(shared_data / "pose" / "kitti_odometry_seq1")[:8]
+    frames = tmp_path / "frames"
+    frames.mkdir()
+    for image in images:
+        (frames / image.path.name).symlink_to(image.path)
+    K = images[0].camera.K
+    shorthand = f"{K[0, 0]},{K[1, 1]},{K[0, 2]},{K[1, 2]}"
+    out = tmp_path / "init.json"
+    args = [
+        "sequence",
+        frames,
+        "--K",
+        shorthand,
+        "--work",
+        tmp_path / "work",
+        "--max-gap",
+        "4",
+        "--json",
+        out,
+    ]
+    proc = _run(*args, "--workers", "2")
+    assert proc.returncode in (0, 1), proc.stderr
+    result = json.loads(out.read_text())
+    rows = {r["pair"]: r for r in read_rows(tmp_path / "work" / "pairs.jsonl")}
+    names = [image.path.name for image in images]
+    chosen = {entry["reference"]: entry for entry in result["chosen"]}
+    assert (proc.returncode == 0) == bool(chosen)
+    assert len(chosen) + len(result["without_pair"]) == len(names) - 1
+    for i, reference in enumerate(names[:-1]):
+        tried = [f"{reference} {names[j]}" for j in range(i + 1, min(i + 5, len(names)))]
+        if reference in chosen:
+            gap = chosen[reference]["gap"]
+            assert good_for_initialization(rows[tried[gap - 1]], 1.0)
+            assert rows[tried[gap - 1]]["diagnosis"]["metrics"]["median_triangulation_angle_deg"] >= 1.0
+            assert not any(good_for_initialization(rows[key], 1.0) for key in tried[: gap - 1])
+            assert not any(key in rows for key in tried[gap:])  # later frames were never run
+        else:
+            assert not any(good_for_initialization(rows[key], 1.0) for key in tried)
+    assert result["run"]["detections"] == len(names)  # each frame once over all the gap rounds
+    rerun = _run(*args, "--workers", "1", "-q")
+    assert rerun.returncode == proc.returncode and json.loads(out.read_text())["chosen"] == result["chosen"]
+    assert json.loads(out.read_text())["run"]["ran"] == 0  # everything resumed from WORK/pairs.jsonl

@@ -5,8 +5,10 @@ frames of a forward-moving camera have almost none, so the two-view geometry is 
 translation direction is noise. For each reference frame i this tries i+1, i+2, ... (up to
 ``max_gap``) and keeps the first frame j whose pair is reliable, neither planar nor panoramic
 (a homography explains those, see the diagnosis), and whose median triangulation angle reaches
-``min_angle_deg``. ORB-SLAM's initializer asks for 1 deg of parallax; 2 deg is the default here
-because the translation direction of a forward motion (KITTI) is still loose at 1 deg.
+``min_angle_deg`` (default 1 deg, ORB-SLAM's initializer's minimum parallax; with the default
+diagnosis options a reliable verdict already implies it, raise it for a wider baseline). On KITTI's
+forward motion the median angle grows slowly with the gap (about 1.0 deg at 3 frames, 1.4 deg at 8):
+points near the epipole hardly move.
 
 The pairs go through the batch runner gap by gap, only for the references still without a choice,
 so they share its feature cache (one detection per frame) and its resumable results file.
@@ -117,7 +119,7 @@ def select_initial_pairs(
     *,
     options: AnalyzeOptions | None = None,
     max_gap: int = 10,
-    min_angle_deg: float = 2.0,
+    min_angle_deg: float = 1.0,
     every: int = 1,
     workers: int | None = None,
     scheduler: str | None = None,

@@ -301,7 +301,7 @@ def sequence(
         Path,
         typer.Option(help="Folder for the pair results, the feature cache and video frames (resumable)."),
     ] = Path("epipolar-sequence"),
-    min_angle: Annotated[float, typer.Option(help="Required median triangulation angle, degrees.")] = 2.0,
+    min_angle: Annotated[float, typer.Option(help="Required median triangulation angle, degrees.")] = 1.0,
     max_gap: Annotated[int, typer.Option(help="Try at most this many frames after each reference.")] = 10,
     every: Annotated[int, typer.Option(help="Use every N-th frame.")] = 1,
     workers: WorkersOption = None,
