@@ -6,8 +6,13 @@ results file, so its time includes detecting the 51 frames once each. Both execu
 two task functions (epipolar.batch.tasks.detect_task / pair_task) with the same windowed submission;
 pairs/s counts from the first submitted task to the last row written (the start of the cluster or
 pool is excluded). Peak memory is ``getrusage(RUSAGE_SELF).ru_maxrss`` reported by each worker.
+"task CPU ms / pair" sums the tasks' ``time.process_time()`` (detections included) over the pairs, and
+"busy cores" is that CPU time over the wall time: on a loaded machine it shows how much of the cores
+the workers actually got, which is what the pairs/s scaling depends on. "driver CPU ms / pair" is the
+CPU of the process that runs the batch (with Dask's embedded cluster it hosts the scheduler too), which
+shares the cores with the workers.
 
-    .venv/bin/python benchmarks/batch.py [--data ../shared/data] [--max-gap 5] [--repeat 1] [--update-docs]
+    .venv/bin/python benchmarks/batch.py [--data ../shared/data] [--max-gap 5] [--repeat 2] [--update-docs]
 
 Prints a Markdown table with the machine's load average before and after. Throughput scaling can only
 be judged on an otherwise idle machine with at least 2 cores: compare the rows of one run.
@@ -63,6 +68,9 @@ def measure(executor: str, workers: int, folder: Path, pairs: list[Pair], camera
         "pairs_per_second": stats.pairs_per_second,
         "detections_per_image": stats.detections / stats.images,
         "peak_mb": max(stats.workers.values()),
+        "cpu_ms_per_pair": 1000 * stats.task_cpu_seconds / stats.ran,
+        "busy_cores": stats.task_cpu_seconds / stats.seconds,
+        "driver_ms_per_pair": 1000 * stats.driver_cpu_seconds / stats.ran,
         "verdicts": verdicts,
     }
 
@@ -79,9 +87,9 @@ def table(runs: list[dict], load_before, load_after, max_gap: int) -> str:
         f"load average before {load_before[0]:.2f} / {load_before[1]:.2f} (1 / 5 min), "
         f"after {load_after[0]:.2f} / {load_after[1]:.2f}, {os.cpu_count()} cores.",
         "",
-        "| executor | workers | pairs/s | speed-up vs 1 worker | Dask / pool | detections per image "
-        "| peak RSS per worker (MB) |",
-        "|---|---|---|---|---|---|---|",
+        "| executor | workers | pairs/s | speed-up vs 1 worker | Dask / pool | task CPU ms / pair "
+        "| busy cores | driver CPU ms / pair | detections per image | peak RSS per worker (MB) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for (executor, workers), run in sorted(best.items(), key=lambda kv: (kv[0][1], kv[0][0])):
         one = best.get((executor, 1))
@@ -90,7 +98,9 @@ def table(runs: list[dict], load_before, load_after, max_gap: int) -> str:
         versus = run["pairs_per_second"] / pool["pairs_per_second"] if executor == "dask" and pool else None
         lines.append(
             f"| {label[executor]} | {workers} | {run['pairs_per_second']:.2f} | {speedup:.2f}x | "
-            f"{'-' if versus is None else f'{versus:.2f}'} | {run['detections_per_image']:.2f} | "
+            f"{'-' if versus is None else f'{versus:.2f}'} | {run['cpu_ms_per_pair']:.0f} | "
+            f"{run['busy_cores']:.2f} | {run['driver_ms_per_pair']:.0f} | "
+            f"{run['detections_per_image']:.2f} | "
             f"{run['peak_mb']:.0f} |"
         )
     verdicts = {tuple(sorted(run["verdicts"].items())) for run in runs}
@@ -114,7 +124,7 @@ def main() -> None:
     parser.add_argument("--data", type=Path, default=DEFAULT_DATA)
     parser.add_argument("--max-gap", type=int, default=5)
     parser.add_argument("--workers", type=int, nargs="+", default=[1, 2])
-    parser.add_argument("--repeat", type=int, default=1, help="runs per configuration; the fastest counts")
+    parser.add_argument("--repeat", type=int, default=2, help="runs per configuration; the fastest counts")
     parser.add_argument("--update-docs", action="store_true", help="replace this table in docs/benchmarks.md")
     args = parser.parse_args()
     root = args.data / "pose" / "kitti_odometry_seq1"

@@ -281,7 +281,8 @@ def test_dask_batch_error_rows_one_detection_per_image_and_cache_hits(tmp_path, 
     assert len(list((tmp_path / "cache").rglob("*.npz"))) == len(used)
     assert len(first.workers) == 2 and all(0 < mb < 500 for mb in first.workers.values())
 
-    # A second batch (new results file) reuses the cache and gives the same rows modulo timings.
+    # A second batch (new results file), through the scheduler's address as --scheduler does, reuses
+    # the cache and gives the same rows modulo timings.
     second = run_batch(
         pairs,
         folder,
@@ -289,7 +290,7 @@ def test_dask_batch_error_rows_one_detection_per_image_and_cache_hits(tmp_path, 
         cameras=cameras,
         options=opts,
         cache_root=tmp_path / "cache",
-        client=client,
+        scheduler=client.scheduler.address,
     )
     assert (second.detections, second.cache_hits) == (0, len(used))
     again = {r["pair"]: _stable(r) for r in read_rows(tmp_path / "b.jsonl")}

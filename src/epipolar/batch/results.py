@@ -16,6 +16,7 @@ from __future__ import annotations
 import fcntl
 import json
 import os
+import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -83,13 +84,18 @@ class ResultsLog:
             self._rewrite()
 
     def _rewrite(self) -> None:
-        """Replace the file's content by ``rows`` (drops error rows before a retry)."""
-        handle = self._handle
-        handle.seek(0)
-        handle.truncate(0)
-        handle.write(b"".join(_encode(row) for row in self.rows.values()))
-        handle.flush()
-        os.fsync(handle.fileno())
+        """Replace the file by ``rows`` (drops error rows before a retry): a new file moved into place,
+        so a kill during the rewrite leaves the old file or the new one, never a partial one."""
+        fd, temp = tempfile.mkstemp(prefix=f".{self.path.name}-", suffix=".tmp", dir=self.path.parent)
+        with os.fdopen(fd, "wb") as handle:
+            handle.write(b"".join(_encode(row) for row in self.rows.values()))
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(temp, self.path)
+        replaced = open(self.path, "a+b")  # noqa: SIM115
+        fcntl.flock(replaced.fileno(), fcntl.LOCK_EX)
+        self._handle.close()
+        self._handle = replaced
 
     def done(self, key: str) -> bool:
         return key in self.rows

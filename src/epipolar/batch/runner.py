@@ -38,6 +38,19 @@ from epipolar.config import AnalyzeOptions
 from epipolar.errors import InputError
 
 EXECUTORS = ("dask", "processes")
+#: Dask configuration of the embedded cluster (scheduler in this process, workers started by nannies,
+#: which pass it on). Each item trims background work that competes with the tasks for the cores;
+#: together they halved the driver's CPU per pair (about 34 -> 20 ms on KITTI, 1 worker):
+CLUSTER_CONFIG = {
+    # The worker's statistical profiler samples the task thread's stack every 10 ms.
+    "distributed.worker.profile.enabled": False,
+    # Tasks are submitted a few per worker at a time (the window), so there is nothing to rebalance.
+    "distributed.scheduler.work-stealing": False,
+    # Resource sampling and memory monitoring: every 2 s / 1 s instead of 0.5 s / 0.1 s.
+    "distributed.admin.system-monitor.interval": "2s",
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.admin.tick.interval": "100ms",
+}
 
 
 @dataclass
@@ -50,6 +63,8 @@ class BatchStats:
         images: distinct images this run needed; detections: of them, detected now (cache misses);
             cache_hits: found in the cache.
         seconds: wall time of the run (start of the cluster excluded); workers: pid -> peak RSS (MB).
+        task_cpu_seconds: CPU time the tasks used, summed (over ``seconds``: the cores kept busy).
+        driver_cpu_seconds: CPU time of this process (with an embedded cluster: the scheduler too).
         truncated: bytes of a torn last line cut from the results file on opening.
     """
 
@@ -62,6 +77,8 @@ class BatchStats:
     cache_hits: int = 0
     seconds: float = 0.0
     workers: dict[str, float] = field(default_factory=dict)
+    task_cpu_seconds: float = 0.0
+    driver_cpu_seconds: float = 0.0
     truncated: int = 0
 
     @property
@@ -71,6 +88,7 @@ class BatchStats:
     def note_worker(self, stats: dict[str, Any]) -> None:
         key = f"{stats['host']}:{stats['pid']}"
         self.workers[key] = max(self.workers.get(key, 0.0), stats["maxrss_mb"])
+        self.task_cpu_seconds += stats["task_cpu_s"]
 
     def to_dict(self) -> dict[str, Any]:
         out = {k: v for k, v in self.__dict__.items()}
@@ -225,6 +243,7 @@ def _single_thread_env() -> Iterator[None]:
 def dask_client(workers: int | None = None, scheduler: str | None = None):
     """A ``distributed.Client`` on ``scheduler``, or on an embedded LocalCluster of ``workers``
     single-threaded processes (closed on exit)."""
+    import dask
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
@@ -235,7 +254,7 @@ def dask_client(workers: int | None = None, scheduler: str | None = None):
         with client:
             yield client
         return
-    with _single_thread_env():
+    with _single_thread_env(), dask.config.set(CLUSTER_CONFIG):
         cluster = LocalCluster(
             n_workers=workers or default_workers(),
             threads_per_worker=1,
@@ -256,7 +275,7 @@ def _run_dask(job: _Job, todo: list[Pair], workers, scheduler, stats: BatchStats
     from distributed import as_completed
 
     with dask_client(workers, scheduler) if given is None else _given(given) as client:
-        started = time.perf_counter()
+        started, cpu_started = time.perf_counter(), time.process_time()
         window = job.window(len(client.scheduler_info(n_workers=-1)["workers"]))
         token = uuid.uuid4().hex[:12]
         detections: dict[str, Any] = {}
@@ -292,6 +311,7 @@ def _run_dask(job: _Job, todo: list[Pair], workers, scheduler, stats: BatchStats
             if following is not None:
                 running.add(submit(following))
             stats.seconds = time.perf_counter() - started
+            stats.driver_cpu_seconds = time.process_time() - cpu_started
             yield row, worker, []
         finished = []
         for name, future in detections.items():
@@ -300,6 +320,7 @@ def _run_dask(job: _Job, todo: list[Pair], workers, scheduler, stats: BatchStats
             except Exception as exc:
                 finished.append({"name": name, "error": error_record(exc), "computed": False, "worker": None})
         stats.seconds = time.perf_counter() - started
+        stats.driver_cpu_seconds = time.process_time() - cpu_started
         yield None, None, [d for d in finished if d.get("worker") is not None]
 
 
@@ -311,7 +332,7 @@ def _run_processes(job: _Job, todo: list[Pair], workers, stats: BatchStats) -> I
         pool = ProcessPoolExecutor(workers or default_workers(), mp_context=context, initializer=pin_threads)
     with pool:
         pool.submit(pin_threads).result()  # start the workers before the clock, as for Dask
-        started = time.perf_counter()
+        started, cpu_started = time.perf_counter(), time.process_time()
         names = unique_images(todo)
         futures = [pool.submit(detect_task, *job.detect_args(name)) for name in names]
         detected = {name: future.result() for name, future in zip(names, futures, strict=True)}
@@ -336,4 +357,5 @@ def _run_processes(job: _Job, todo: list[Pair], workers, stats: BatchStats) -> I
                     args = job.pair_args(following, detected[following.name1], detected[following.name2])
                     pending[pool.submit(pair_task, *args)] = following
                 stats.seconds = time.perf_counter() - started
+                stats.driver_cpu_seconds = time.process_time() - cpu_started
                 yield row, worker, []

@@ -181,7 +181,16 @@ def select_initial_pairs(
 
 
 def _add(total: BatchStats, stats: BatchStats) -> None:
-    for name in ("total", "skipped", "ran", "errors", "detections", "cache_hits", "seconds"):
+    for name in (
+        "total",
+        "skipped",
+        "ran",
+        "errors",
+        "detections",
+        "cache_hits",
+        "seconds",
+        "task_cpu_seconds",
+    ):
         setattr(total, name, getattr(total, name) + getattr(stats, name))
     total.images = max(total.images, stats.images)
     for key, value in stats.workers.items():

@@ -37,11 +37,17 @@ def pin_threads() -> None:
         cv2.setNumThreads(1)
 
 
-def worker_stats() -> dict[str, Any]:
-    """The calling process's id and peak resident memory so far (MB)."""
+def worker_stats(cpu_start: float) -> dict[str, Any]:
+    """The calling process's id, peak resident memory so far (MB) and the task's CPU seconds
+    (``time.process_time()`` since ``cpu_start``: the busy time, whatever else runs on the machine)."""
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     scale = 1 / 2**20 if sys.platform == "darwin" else 1 / 1024  # bytes on macOS, kB on Linux
-    return {"pid": os.getpid(), "host": os.uname().nodename, "maxrss_mb": round(peak * scale, 1)}
+    return {
+        "pid": os.getpid(),
+        "host": os.uname().nodename,
+        "maxrss_mb": round(peak * scale, 1),
+        "task_cpu_s": time.process_time() - cpu_start,
+    }
 
 
 def error_record(exc: BaseException) -> dict[str, str]:
@@ -60,7 +66,7 @@ def error_record(exc: BaseException) -> dict[str, str]:
 def detect_task(name: str, path: str, settings: FeatureSettings, cache_root: str) -> dict[str, Any]:
     """Cache one image's features. Returns ``{name, digest, size, computed, seconds, error, worker}``."""
     pin_threads()
-    tic = time.perf_counter()
+    tic, cpu = time.perf_counter(), time.process_time()
     out: dict[str, Any] = {"name": name, "digest": None, "size": None, "computed": False, "error": None}
     try:
         digest, size, computed = FeatureCache(cache_root, settings).features_of(path)
@@ -68,7 +74,7 @@ def detect_task(name: str, path: str, settings: FeatureSettings, cache_root: str
     except Exception as exc:  # one bad image must not stop the batch: its pairs get error rows
         out["error"] = error_record(exc)
     out["seconds"] = time.perf_counter() - tic
-    out["worker"] = worker_stats()
+    out["worker"] = worker_stats(cpu)
     return out
 
 
@@ -100,13 +106,13 @@ def pair_task(
     from epipolar.twoview import analyze
 
     pin_threads()
-    tic = time.perf_counter()
+    tic, cpu = time.perf_counter(), time.process_time()
     try:
         for which, detected in (("image1", detected1), ("image2", detected2)):
             if detected["error"] is not None:
                 error = dict(detected["error"])
                 error["message"] = f"{which} {detected['name']}: {error['message']}"
-                return error_row(name1, name2, error, time.perf_counter() - tic), worker_stats()
+                return error_row(name1, name2, error, time.perf_counter() - tic), worker_stats(cpu)
         cache = FeatureCache(cache_root, FeatureSettings.from_options(options))
         features = []
         for detected in (detected1, detected2):
@@ -132,6 +138,6 @@ def pair_task(
         row["timings"] = dict(
             row["timings"], features=loaded - tic, matching=matched - loaded, total=time.perf_counter() - tic
         )
-        return row, worker_stats()
+        return row, worker_stats(cpu)
     except Exception as exc:  # the row records the failure; the batch goes on
-        return error_row(name1, name2, error_record(exc), time.perf_counter() - tic), worker_stats()
+        return error_row(name1, name2, error_record(exc), time.perf_counter() - tic), worker_stats(cpu)
