@@ -107,7 +107,7 @@ def test_results_log_cuts_a_torn_last_line_and_resumes(tmp_path):
     with open(path, "ab") as handle:
         handle.write(b'{"pair": "b c", "sta')  # what kill -9 in the middle of a write leaves
     with ResultsLog(path) as log:
-        assert log.truncated > 0 and sorted(log.rows) == ["a b", "a c"]
+        assert log.truncated > 0 and sorted(log.status) == ["a b", "a c"]
         assert log.done("a b") and not log.done("b c")
         log.append(_row("b c"))
         with pytest.raises(ValueError, match="already"):
@@ -131,7 +131,7 @@ def test_retry_errors_drops_error_rows_once(tmp_path):
         log.append(_row("a b"))
         log.append(_row("a c", status="error"))
     with ResultsLog(path, retry_errors=True) as log:
-        assert sorted(log.rows) == ["a b"]
+        assert sorted(log.status) == ["a b"]
         log.append(_row("a c"))
     assert [(r["pair"], r["status"]) for r in read_rows(path)] == [("a b", "ok"), ("a c", "ok")]
 

@@ -7,7 +7,7 @@ VO / SLAM initialization pairs with it.
 from epipolar.batch.cache import FeatureCache, FeatureSettings
 from epipolar.batch.cameras import CameraSet, load_camera_map
 from epipolar.batch.pairs import Pair, parse_pairs, read_pairs, unique_images
-from epipolar.batch.results import ResultsLog, export_parquet, read_rows
+from epipolar.batch.results import ResultsLog, export_parquet, iter_rows, read_rows
 from epipolar.batch.runner import BatchStats, run_batch
 
 __all__ = [
@@ -18,6 +18,7 @@ __all__ = [
     "Pair",
     "ResultsLog",
     "export_parquet",
+    "iter_rows",
     "load_camera_map",
     "parse_pairs",
     "read_pairs",

@@ -17,6 +17,7 @@ import fcntl
 import json
 import os
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -26,30 +27,25 @@ from epipolar.errors import InputError
 class ResultsLog:
     """Append-only JSONL results of one batch; use as a context manager.
 
+    Only each row's key and status stay in memory (a results file of millions of rows is read as a
+    stream), so ``read_rows`` / ``iter_rows`` give the rows themselves.
+
     Attributes:
-        rows: the rows present when the log was opened plus those appended since, by pair key.
+        status: "ok" or "error" by pair key, for the rows present when the log was opened plus those
+            appended since.
         truncated: bytes of a torn last line cut off on opening (0 when the file was clean).
     """
 
     def __init__(self, path: str | Path, retry_errors: bool = False) -> None:
         self.path = Path(path)
         self.retry_errors = retry_errors
-        self.rows: dict[str, dict[str, Any]] = {}
+        self.status: dict[str, str] = {}
         self.truncated = 0
         self._handle = None
 
     def __enter__(self) -> ResultsLog:
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        try:
-            handle = open(self.path, "a+b")  # noqa: SIM115 (kept open for the whole run)
-        except OSError as exc:
-            raise InputError(f"--output: cannot write {self.path}: {exc.strerror or exc}") from None
-        try:
-            fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            handle.close()
-            raise InputError(f"--output: {self.path} is being written by another batch run") from None
-        self._handle = handle
+        self._handle = self._open_locked(blocking=False)
         self._recover()
         return self
 
@@ -58,71 +54,94 @@ class ResultsLog:
             self._handle.close()
             self._handle = None
 
+    def _open_locked(self, blocking: bool):
+        try:
+            handle = open(self.path, "a+b")  # noqa: SIM115 (kept open for the whole run)
+        except OSError as exc:
+            raise InputError(f"--output: cannot write {self.path}: {exc.strerror or exc}") from None
+        try:
+            fcntl.flock(handle.fileno(), fcntl.LOCK_EX | (0 if blocking else fcntl.LOCK_NB))
+        except BlockingIOError:
+            handle.close()
+            raise InputError(f"--output: {self.path} is being written by another batch run") from None
+        return handle
+
     def _recover(self) -> None:
         handle = self._handle
         handle.seek(0)
-        data = handle.read()
-        end = data.rfind(b"\n") + 1  # everything after the last newline is a torn write
-        if end < len(data):
-            self.truncated = len(data) - end
-            handle.truncate(end)
-            os.fsync(handle.fileno())
-        for number, line in enumerate(data[:end].splitlines(), start=1):
+        offset = 0
+        errors = 0
+        for number, line in enumerate(handle, start=1):
+            if not line.endswith(b"\n"):  # a torn write: only the last line can lack its newline
+                self.truncated = len(line)
+                handle.truncate(offset)
+                os.fsync(handle.fileno())
+                break
+            offset += len(line)
             if not line.strip():
                 continue
-            try:
-                row = json.loads(line)
-                key = row["pair"]
-            except (ValueError, KeyError, TypeError):
-                raise InputError(
-                    f"--output: {self.path}:{number} is not a results row; "
-                    "move the file away or pass another --output"
-                ) from None
-            self.rows[key] = row
-        if self.retry_errors and any(row.get("status") == "error" for row in self.rows.values()):
-            self.rows = {k: r for k, r in self.rows.items() if r.get("status") != "error"}
+            key, status = _key_and_status(line, self.path, number)
+            self.status[key] = status
+            errors += status == "error"
+        if self.retry_errors and errors:
             self._rewrite()
 
     def _rewrite(self) -> None:
-        """Replace the file by ``rows`` (drops error rows before a retry): a new file moved into place,
-        so a kill during the rewrite leaves the old file or the new one, never a partial one."""
+        """Drop the error rows before a retry: the kept lines go to a new file moved into place, so a
+        kill during the rewrite leaves the old file or the new one, never a partial one."""
         fd, temp = tempfile.mkstemp(prefix=f".{self.path.name}-", suffix=".tmp", dir=self.path.parent)
-        with os.fdopen(fd, "wb") as handle:
-            handle.write(b"".join(_encode(row) for row in self.rows.values()))
-            handle.flush()
-            os.fsync(handle.fileno())
+        with os.fdopen(fd, "wb") as out:
+            self._handle.seek(0)
+            for number, line in enumerate(self._handle, start=1):
+                if line.strip() and _key_and_status(line, self.path, number)[1] != "error":
+                    out.write(line)
+            out.flush()
+            os.fsync(out.fileno())
         os.replace(temp, self.path)
-        replaced = open(self.path, "a+b")  # noqa: SIM115
-        fcntl.flock(replaced.fileno(), fcntl.LOCK_EX)
+        replaced = self._open_locked(blocking=True)
         self._handle.close()
         self._handle = replaced
+        self.status = {k: v for k, v in self.status.items() if v != "error"}
 
     def done(self, key: str) -> bool:
-        return key in self.rows
+        return key in self.status
 
     def append(self, row: dict[str, Any]) -> None:
         """Write one finished row durably; a key already present is refused."""
         key = row["pair"]
-        if key in self.rows:
+        if key in self.status:
             raise ValueError(f"pair {key!r} is already in {self.path}")
         self._handle.write(_encode(row))
         self._handle.flush()
         os.fsync(self._handle.fileno())
-        self.rows[key] = row
+        self.status[key] = row.get("status", "ok")
+
+
+def _key_and_status(line: bytes, path: Path, number: int) -> tuple[str, str]:
+    try:
+        row = json.loads(line)
+        return row["pair"], row.get("status", "ok")
+    except (ValueError, KeyError, TypeError, AttributeError):
+        raise InputError(
+            f"--output: {path}:{number} is not a results row; move the file away or pass another --output"
+        ) from None
 
 
 def _encode(row: dict[str, Any]) -> bytes:
     return (json.dumps(row, allow_nan=False, separators=(",", ":")) + "\n").encode("utf-8")
 
 
+def iter_rows(path: str | Path) -> Iterator[dict[str, Any]]:
+    """Every complete row of a results file, in file order, one at a time (a torn last line is skipped)."""
+    with open(path, "rb") as handle:
+        for line in handle:
+            if line.endswith(b"\n") and line.strip():
+                yield json.loads(line)
+
+
 def read_rows(path: str | Path) -> list[dict[str, Any]]:
     """Every complete row of a results file, in file order (a torn last line is ignored)."""
-    rows = []
-    data = Path(path).read_bytes()
-    for line in data[: data.rfind(b"\n") + 1].splitlines():
-        if line.strip():
-            rows.append(json.loads(line))
-    return rows
+    return list(iter_rows(path))
 
 
 def table_columns(rows: list[dict[str, Any]]) -> dict[str, list[Any]]:

@@ -147,7 +147,7 @@ def run_batch(
         raise InputError("scheduler: only the dask executor connects to a scheduler")
     options = options or AnalyzeOptions()
     cameras = cameras or CameraSet()
-    root = Path(images_root)
+    root = Path(images_root).resolve()  # workers on other machines do not share our working folder
     if not root.is_dir():
         raise InputError(f"--images: expected a folder, got {root}")
     results_path = Path(results_path)
@@ -156,6 +156,7 @@ def run_batch(
         if cache_root is not None
         else results_path.with_name(results_path.name + ".features")
     )
+    cache = cache.resolve()
     cameras.check_covers(unique_images(pairs))
     settings = FeatureSettings.from_options(options)
     stats = BatchStats(total=len(pairs))
@@ -177,7 +178,8 @@ def run_batch(
             if worker is not None:
                 stats.note_worker(worker)
             for detected in detections:
-                stats.note_worker(detected["worker"])
+                if detected["worker"] is not None:
+                    stats.note_worker(detected["worker"])
                 if detected["error"] is None:
                     stats.detections += int(detected["computed"])
                     stats.cache_hits += int(not detected["computed"])
@@ -219,6 +221,14 @@ class _Job:
             self.options,
             self.cache,
         )
+
+
+def _detection(name: str, future: Any) -> dict[str, Any]:
+    """A detection task's result; a worker that died while detecting makes an error like any other."""
+    try:
+        return future.result()
+    except Exception as exc:
+        return {"name": name, "digest": None, "error": error_record(exc), "computed": False, "worker": None}
 
 
 #: (row or None, worker stats or None, finished detections) as the runners yield them.
@@ -313,15 +323,10 @@ def _run_dask(job: _Job, todo: list[Pair], workers, scheduler, stats: BatchStats
             stats.seconds = time.perf_counter() - started
             stats.driver_cpu_seconds = time.process_time() - cpu_started
             yield row, worker, []
-        finished = []
-        for name, future in detections.items():
-            try:
-                finished.append(future.result())
-            except Exception as exc:
-                finished.append({"name": name, "error": error_record(exc), "computed": False, "worker": None})
+        finished = [_detection(name, future) for name, future in detections.items()]
         stats.seconds = time.perf_counter() - started
         stats.driver_cpu_seconds = time.process_time() - cpu_started
-        yield None, None, [d for d in finished if d.get("worker") is not None]
+        yield None, None, finished
 
 
 def _run_processes(job: _Job, todo: list[Pair], workers, stats: BatchStats) -> Iterator[_Event]:
@@ -335,7 +340,7 @@ def _run_processes(job: _Job, todo: list[Pair], workers, stats: BatchStats) -> I
         started, cpu_started = time.perf_counter(), time.process_time()
         names = unique_images(todo)
         futures = [pool.submit(detect_task, *job.detect_args(name)) for name in names]
-        detected = {name: future.result() for name, future in zip(names, futures, strict=True)}
+        detected = {name: _detection(name, future) for name, future in zip(names, futures, strict=True)}
         yield None, None, list(detected.values())
         queue = iter(todo)
         window = job.window(workers or default_workers())

@@ -21,7 +21,7 @@ from typing import Any
 
 from epipolar.batch.cameras import CameraSet
 from epipolar.batch.pairs import Pair
-from epipolar.batch.results import ResultsLog
+from epipolar.batch.results import iter_rows
 from epipolar.batch.runner import BatchStats, dask_client, run_batch
 from epipolar.camera import Camera
 from epipolar.config import AnalyzeOptions
@@ -169,8 +169,8 @@ def select_initial_pairs(
                 on_row=on_row,
             )
             _add(total, stats)
-            with ResultsLog(results) as log:
-                rows = log.rows
+            wanted = {pair.key for pair in pairs}
+            rows = {row["pair"]: row for row in iter_rows(results) if row["pair"] in wanted}
             for i, pair in zip(refs, pairs, strict=True):
                 row = rows[pair.key]
                 if good_for_initialization(row, min_angle_deg):

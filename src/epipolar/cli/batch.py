@@ -141,6 +141,17 @@ class _Reporter:
             self.progress.advance(self.task)
 
 
+def _light(row: dict[str, Any]) -> dict[str, Any]:
+    """What the summary and the Parquet table read of a row (not matches, models, inputs)."""
+    keep = ("pair", "image1", "image2", "status", "verdict", "configuration", "error", "timings")
+    out = {k: row[k] for k in keep if k in row}
+    if "diagnosis" in row:
+        out["diagnosis"] = {k: v for k, v in row["diagnosis"].items() if k in ("metrics", "reasons")}
+    if "matches" in row:
+        out["matches"] = {"num_matches": row["matches"].get("num_matches")}
+    return out
+
+
 def summarize(rows: list[dict[str, Any]], stats) -> dict[str, Any]:
     """Counts per verdict (over the whole results file), errors, slowest pairs, cache and workers."""
     verdicts: dict[str, int] = {}
@@ -238,7 +249,7 @@ def batch(
     Exit code 0: every pair has a row and none trips --fail-on (default: an error row);
     1: some row does (--fail-on weak is analyze's gate); 2: bad input.
     """
-    from epipolar.batch import CameraSet, export_parquet, load_camera_map, read_pairs, read_rows, run_batch
+    from epipolar.batch import CameraSet, export_parquet, iter_rows, load_camera_map, read_pairs, run_batch
 
     check_writable(str(output), "--output")
     check_writable(None if parquet is None else str(parquet), "--parquet")
@@ -276,7 +287,7 @@ def batch(
             on_row=reporter.row,
         )
     wanted = {pair.key for pair in pair_list}
-    rows = [row for row in read_rows(output) if row["pair"] in wanted]
+    rows = [_light(row) for row in iter_rows(output) if row["pair"] in wanted]
     if parquet is not None:
         export_parquet(rows, parquet)
     if not quiet:
