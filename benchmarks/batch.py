@@ -24,6 +24,7 @@ import argparse
 import os
 import re
 import tempfile
+import time
 from pathlib import Path
 
 from epipolar.batch import CameraSet, Pair, read_rows, run_batch
@@ -75,7 +76,7 @@ def measure(executor: str, workers: int, folder: Path, pairs: list[Pair], camera
     }
 
 
-def table(runs: list[dict], load_before, load_after, max_gap: int) -> str:
+def table(runs: list[dict], load_before, load_after, max_gap: int, repeat: int) -> str:
     best: dict[tuple[str, int], dict] = {}
     for run in runs:  # with --repeat, keep each configuration's fastest run
         key = (run["executor"], run["workers"])
@@ -83,6 +84,7 @@ def table(runs: list[dict], load_before, load_after, max_gap: int) -> str:
             best[key] = run
     label = {"dask": "Dask LocalCluster (processes)", "processes": "ProcessPoolExecutor (spawn)"}
     lines = [
+        f"Run of {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, best of {repeat} per configuration: "
         f"KITTI sequence 1, {runs[0]['pairs']} pairs (gap <= {max_gap}), ORB 4000 full resolution, PoseLib; "
         f"load average before {load_before[0]:.2f} / {load_before[1]:.2f} (1 / 5 min), "
         f"after {load_after[0]:.2f} / {load_after[1]:.2f}, {os.cpu_count()} cores.",
@@ -109,9 +111,18 @@ def table(runs: list[dict], load_before, load_after, max_gap: int) -> str:
     return "\n".join(lines)
 
 
+INTRO = """`epipolar batch` on KITTI sequence 1, every pair with a gap of at most 5 frames: Dask's embedded
+`LocalCluster` (single-threaded worker processes) against a plain `ProcessPoolExecutor` running the
+same two task functions, with 1 and 2 workers; each run starts from an empty feature cache and results
+file (so it includes the 51 detections). Targets: 2 workers >= 1.7x the pairs/s of 1 worker, Dask
+within 10 % of the pool, one detection per image, peak memory per worker < 500 MB. Scaling needs an
+otherwise idle machine: "busy cores" (task CPU time over wall time) shows how much of the cores the
+workers got. Rerun with `.venv/bin/python benchmarks/batch.py --update-docs`."""
+
+
 def update_docs(text: str) -> None:
     doc = DOCS.read_text()
-    body = f"{SECTION}\n\n{text}\n"
+    body = f"{SECTION}\n\n{INTRO}\n\n{text}\n"
     pattern = re.compile(re.escape(SECTION) + r".*?(?=\n## |\Z)", re.S)
     doc = (
         pattern.sub(lambda _: body.rstrip("\n"), doc) if SECTION in doc else doc.rstrip("\n") + "\n\n" + body
@@ -139,7 +150,7 @@ def main() -> None:
                 run = measure(executor, workers, folder, pairs, cameras)
                 print(f"{executor} x{workers}: {run['pairs_per_second']:.2f} pairs/s", flush=True)
                 runs.append(run)
-    text = table(runs, load_before, os.getloadavg(), args.max_gap)
+    text = table(runs, load_before, os.getloadavg(), args.max_gap, args.repeat)
     print(text)
     if args.update_docs:
         update_docs(text)
