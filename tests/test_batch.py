@@ -460,3 +460,20 @@ def test_cli_sequence_picks_the_first_frame_with_enough_parallax(tmp_path, share
     rerun = _run(*args, "--workers", "1", "-q")
     assert rerun.returncode == proc.returncode and json.loads(out.read_text())["chosen"] == result["chosen"]
     assert json.loads(out.read_text())["run"]["ran"] == 0  # everything resumed from WORK/pairs.jsonl
+
+
+def test_summary_counts_verdicts_errors_and_slowest_pairs():
+    from epipolar.batch.results import summarize
+    from epipolar.batch.runner import BatchStats
+
+    rows = [
+        dict(_row("a b"), verdict="weak", timings={"total": 0.3}),
+        dict(_row("a c"), verdict="reliable", timings={"total": 0.9}),
+        dict(_row("b c"), verdict="weak", timings={"total": 0.5}),
+        dict(_row("c d", "error"), error={"type": "ImageError", "message": "bad"}),
+    ]
+    summary = summarize(rows, BatchStats(total=4, ran=4, errors=1, seconds=2.0))
+    assert summary["verdicts"] == {"weak": 2, "reliable": 1, "error": 1}
+    assert [s["pair"] for s in summary["slowest"]] == ["a c", "b c", "a b"]
+    assert summary["errors"] == [{"pair": "c d", "type": "ImageError", "message": "bad"}]
+    assert summary["run"]["pairs_per_second"] == 2.0

@@ -209,3 +209,34 @@ def export_parquet(rows: list[dict[str, Any]], path: str | Path) -> Path:
     except OSError as exc:
         raise InputError(f"--parquet: cannot write {target}: {exc}") from None
     return target
+
+
+def light_row(row: dict[str, Any]) -> dict[str, Any]:
+    """What the summary and the Parquet table read of a row (not matches, models, inputs)."""
+    keep = ("pair", "image1", "image2", "status", "verdict", "configuration", "error", "timings")
+    out = {k: row[k] for k in keep if k in row}
+    if "diagnosis" in row:
+        out["diagnosis"] = {k: v for k, v in row["diagnosis"].items() if k in ("metrics", "reasons")}
+    if "matches" in row:
+        out["matches"] = {"num_matches": row["matches"].get("num_matches")}
+    return out
+
+
+def summarize(rows: list[dict[str, Any]], stats: Any) -> dict[str, Any]:
+    """Counts per verdict (over the whole results file), errors, slowest pairs, cache and workers."""
+    verdicts: dict[str, int] = {}
+    errors = []
+    for row in rows:
+        label = row.get("verdict") if row.get("status") == "ok" else "error"
+        verdicts[label] = verdicts.get(label, 0) + 1
+        if row.get("status") == "error":
+            errors.append({"pair": row["pair"], **row["error"]})
+    timed = [r for r in rows if r.get("status") == "ok"]
+    slowest = sorted(timed, key=lambda r: -(r.get("timings", {}).get("total") or 0.0))[:5]
+    return {
+        "pairs": len(rows),
+        "verdicts": verdicts,
+        "errors": errors,
+        "slowest": [{"pair": r["pair"], "seconds": r["timings"]["total"]} for r in slowest],
+        "run": stats.to_dict(),
+    }

@@ -141,37 +141,6 @@ class _Reporter:
             self.progress.advance(self.task)
 
 
-def _light(row: dict[str, Any]) -> dict[str, Any]:
-    """What the summary and the Parquet table read of a row (not matches, models, inputs)."""
-    keep = ("pair", "image1", "image2", "status", "verdict", "configuration", "error", "timings")
-    out = {k: row[k] for k in keep if k in row}
-    if "diagnosis" in row:
-        out["diagnosis"] = {k: v for k, v in row["diagnosis"].items() if k in ("metrics", "reasons")}
-    if "matches" in row:
-        out["matches"] = {"num_matches": row["matches"].get("num_matches")}
-    return out
-
-
-def summarize(rows: list[dict[str, Any]], stats) -> dict[str, Any]:
-    """Counts per verdict (over the whole results file), errors, slowest pairs, cache and workers."""
-    verdicts: dict[str, int] = {}
-    errors = []
-    for row in rows:
-        label = row.get("verdict") if row.get("status") == "ok" else "error"
-        verdicts[label] = verdicts.get(label, 0) + 1
-        if row.get("status") == "error":
-            errors.append({"pair": row["pair"], **row["error"]})
-    timed = [r for r in rows if r.get("status") == "ok"]
-    slowest = sorted(timed, key=lambda r: -(r.get("timings", {}).get("total") or 0.0))[:5]
-    return {
-        "pairs": len(rows),
-        "verdicts": verdicts,
-        "errors": errors,
-        "slowest": [{"pair": r["pair"], "seconds": r["timings"]["total"]} for r in slowest],
-        "run": stats.to_dict(),
-    }
-
-
 def print_summary(summary: dict[str, Any], console: Console) -> None:
     run = summary["run"]
     table = Table(title=f"results: {summary['pairs']} pairs", show_header=True)
@@ -250,6 +219,7 @@ def batch(
     1: some row does (--fail-on weak is analyze's gate); 2: bad input.
     """
     from epipolar.batch import CameraSet, export_parquet, iter_rows, load_camera_map, read_pairs, run_batch
+    from epipolar.batch.results import light_row, summarize
 
     check_writable(str(output), "--output")
     check_writable(None if parquet is None else str(parquet), "--parquet")
@@ -287,7 +257,7 @@ def batch(
             on_row=reporter.row,
         )
     wanted = {pair.key for pair in pair_list}
-    rows = [_light(row) for row in iter_rows(output) if row["pair"] in wanted]
+    rows = [light_row(row) for row in iter_rows(output) if row["pair"] in wanted]
     if parquet is not None:
         export_parquet(rows, parquet)
     if not quiet:
