@@ -1,11 +1,12 @@
 """Run a batch: detection once per image, then every pair, on Dask or a local process pool.
 
-Scheduling: each distinct image gets one detection task; each pair task depends on the detection
-tasks of its two images (Dask passes their small results, the features themselves go through the
-shared cache). So an image is detected exactly once whatever the number of workers, and a pair
-starts as soon as its two images are ready. Pair tasks are submitted in a window of a few per
-worker, so a million-pair list does not sit in the scheduler at once, and results are taken as they
-complete (``distributed.as_completed``) by the driver, the only writer of the results file.
+Scheduling: each distinct image gets one detection task, submitted when the first pair that needs it
+is admitted; a pair task is submitted as soon as the driver has both its images' detection results
+(small records: the features themselves go through the shared cache). So an image is detected
+exactly once whatever the number of workers, and pairs start while other images are still being
+detected. At most a few pairs per worker are admitted at a time, so a million-pair list does not sit
+in the scheduler at once, and results are taken as they complete (``distributed.as_completed``) by
+the driver, the only writer of the results file.
 """
 
 from __future__ import annotations
@@ -282,51 +283,65 @@ def _given(client: Any) -> Iterator[Any]:
 
 
 def _run_dask(job: _Job, todo: list[Pair], workers, scheduler, stats: BatchStats, given) -> Iterator[_Event]:
+    """Pipelined: a pair is admitted (at most ``window`` at a time), its images' detections are
+    submitted if new, and the pair task is submitted once both are back in the driver, with their
+    small results as plain arguments. Pair tasks then have no task dependencies, so the scheduler
+    places each on whichever worker is free instead of next to the detection results, and no
+    worker waits on a transfer from another."""
     from distributed import as_completed
 
     with dask_client(workers, scheduler) if given is None else _given(given) as client:
         started, cpu_started = time.perf_counter(), time.process_time()
         window = job.window(len(client.scheduler_info(n_workers=-1)["workers"]))
         token = uuid.uuid4().hex[:12]
-        detections: dict[str, Any] = {}
-        pair_of: dict[str, Pair] = {}
         numbers = itertools.count()  # task keys must never repeat within a client
+        detected: dict[str, dict[str, Any]] = {}  # image name -> detection result
+        waiting: dict[str, list[Pair]] = {}  # image name -> admitted pairs waiting for it
+        task_of: dict[str, tuple[str, Any]] = {}  # future key -> ("detect", name) or ("pair", Pair)
+        running = as_completed()
 
-        def detection(name: str):
-            if name not in detections:
-                detections[name] = client.submit(
-                    detect_task, *job.detect_args(name), key=f"epipolar-detect-{token}-{len(detections)}"
-                )
-            return detections[name]
+        def submit(kind: str, item: Any, function, *args) -> None:
+            future = client.submit(function, *args, key=f"epipolar-{kind}-{token}-{next(numbers)}")
+            task_of[future.key] = (kind, item)
+            running.add(future)
 
-        def submit(pair: Pair):
-            future = client.submit(
-                pair_task,
-                *job.pair_args(pair, detection(pair.name1), detection(pair.name2)),
-                key=f"epipolar-pair-{token}-{next(numbers)}",
-            )
-            pair_of[future.key] = pair
-            return future
+        def ready(pair: Pair) -> None:
+            if pair.name1 in detected and pair.name2 in detected:
+                args = job.pair_args(pair, detected[pair.name1], detected[pair.name2])
+                submit("pair", pair, pair_task, *args)
+
+        def admit(pair: Pair) -> None:
+            for name in dict.fromkeys((pair.name1, pair.name2)):
+                if name not in detected:
+                    if name not in waiting:
+                        waiting[name] = []
+                        submit("detect", name, detect_task, *job.detect_args(name))
+                    waiting[name].append(pair)
+            ready(pair)
 
         queue = iter(todo)
-        running = as_completed([submit(pair) for pair in itertools.islice(queue, window)])
+        for pair in itertools.islice(queue, window):
+            admit(pair)
         for future in running:
-            pair = pair_of.pop(future.key)
+            kind, item = task_of.pop(future.key)
+            if kind == "detect":
+                detected[item] = _detection(item, future)
+                future.release()
+                yield None, None, [detected[item]]
+                for pair in waiting.pop(item):
+                    ready(pair)
+                continue
             try:
                 row, worker = future.result()
             except Exception as exc:  # a worker died (KilledWorker) or the task could not run
-                row, worker = error_row(pair.name1, pair.name2, error_record(exc)), None
+                row, worker = error_row(item.name1, item.name2, error_record(exc)), None
             future.release()
             following = next(queue, None)
             if following is not None:
-                running.add(submit(following))
+                admit(following)
             stats.seconds = time.perf_counter() - started
             stats.driver_cpu_seconds = time.process_time() - cpu_started
             yield row, worker, []
-        finished = [_detection(name, future) for name, future in detections.items()]
-        stats.seconds = time.perf_counter() - started
-        stats.driver_cpu_seconds = time.process_time() - cpu_started
-        yield None, None, finished
 
 
 def _run_processes(job: _Job, todo: list[Pair], workers, stats: BatchStats) -> Iterator[_Event]:
