@@ -3,7 +3,8 @@
 Pairs: KITTI odometry sequence 1 (51 frames 1226x370, ../shared/data/pose/kitti_odometry_seq1),
 every pair (i, j) with 1 <= j - i <= 5: 240 pairs. Every run starts with an empty feature cache and
 results file, so its time includes detecting the 51 frames once each. Both executors run the same
-two task functions (epipolar.batch.tasks.detect_task / pair_task) with the same windowed submission;
+two task functions (epipolar.batch.tasks.detect_task / pair_task) with a window of pairs in flight
+(Dask pipelines detections and pairs; the pool detects every image first, then runs the pairs);
 pairs/s counts from the first submitted task to the last row written (the start of the cluster or
 pool is excluded). Peak memory is ``getrusage(RUSAGE_SELF).ru_maxrss`` reported by each worker.
 "task CPU ms / pair" sums the tasks' ``time.process_time()`` (detections included) over the pairs, and
