@@ -1,0 +1,381 @@
+"""Run a batch: detection once per image, then every pair, on Dask or a local process pool.
+
+Scheduling: each distinct image gets one detection task, submitted when the first pair that needs it
+is admitted; a pair task is submitted as soon as the driver has both its images' detection results
+(small records: the features themselves go through the shared cache). So an image is detected
+exactly once whatever the number of workers, and pairs start while other images are still being
+detected. At most a few pairs per worker are admitted at a time, so a million-pair list does not sit
+in the scheduler at once, and results are taken as they complete (``distributed.as_completed``) by
+the driver, the only writer of the results file.
+"""
+
+from __future__ import annotations
+
+import itertools
+import logging
+import os
+import time
+import uuid
+from collections.abc import Callable, Iterator
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from epipolar.batch.cache import FeatureSettings
+from epipolar.batch.cameras import CameraSet
+from epipolar.batch.pairs import Pair, unique_images
+from epipolar.batch.results import ResultsLog
+from epipolar.batch.tasks import (
+    SINGLE_THREAD_ENV,
+    detect_task,
+    error_record,
+    error_row,
+    pair_task,
+    pin_threads,
+)
+from epipolar.config import AnalyzeOptions
+from epipolar.errors import InputError
+
+EXECUTORS = ("dask", "processes")
+#: Dask configuration of the embedded cluster (scheduler in this process, workers started by nannies,
+#: which pass it on). Each item trims background work that competes with the tasks for the cores;
+#: together they halved the driver's CPU per pair (about 34 -> 20 ms on KITTI, 1 worker):
+CLUSTER_CONFIG = {
+    # The worker's statistical profiler samples the task thread's stack every 10 ms.
+    "distributed.worker.profile.enabled": False,
+    # Tasks are submitted a few per worker at a time (the window), so there is nothing to rebalance.
+    "distributed.scheduler.work-stealing": False,
+    # Resource sampling and memory monitoring: every 2 s / 1 s instead of 0.5 s / 0.1 s.
+    "distributed.admin.system-monitor.interval": "2s",
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.admin.tick.interval": "100ms",
+}
+
+
+@dataclass
+class BatchStats:
+    """What one run did.
+
+    Attributes:
+        total: pairs in the list; skipped: already in the results file; ran: computed this run.
+        errors: error rows written this run.
+        images: distinct images this run needed; detections: of them, detected now (cache misses);
+            cache_hits: found in the cache.
+        seconds: wall time of the run (start of the cluster excluded); workers: pid -> peak RSS (MB).
+        task_cpu_seconds: CPU time the tasks used, summed (over ``seconds``: the cores kept busy).
+        driver_cpu_seconds: CPU time of this process (with an embedded cluster: the scheduler too).
+        truncated: bytes of a torn last line cut from the results file on opening.
+    """
+
+    total: int = 0
+    skipped: int = 0
+    ran: int = 0
+    errors: int = 0
+    images: int = 0
+    detections: int = 0
+    cache_hits: int = 0
+    seconds: float = 0.0
+    workers: dict[str, float] = field(default_factory=dict)
+    task_cpu_seconds: float = 0.0
+    driver_cpu_seconds: float = 0.0
+    truncated: int = 0
+
+    @property
+    def pairs_per_second(self) -> float:
+        return self.ran / self.seconds if self.seconds > 0 else 0.0
+
+    def note_worker(self, stats: dict[str, Any]) -> None:
+        key = f"{stats['host']}:{stats['pid']}"
+        self.workers[key] = max(self.workers.get(key, 0.0), stats["maxrss_mb"])
+        self.task_cpu_seconds += stats["task_cpu_s"]
+
+    def to_dict(self) -> dict[str, Any]:
+        out = {k: v for k, v in self.__dict__.items()}
+        out["pairs_per_second"] = self.pairs_per_second
+        return out
+
+
+def default_workers() -> int:
+    """Cores this process may use (the affinity mask, not the machine's total)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def run_batch(
+    pairs: list[Pair],
+    images_root: str | Path,
+    results_path: str | Path,
+    *,
+    cameras: CameraSet | None = None,
+    options: AnalyzeOptions | None = None,
+    cache_root: str | Path | None = None,
+    executor: str = "dask",
+    workers: int | None = None,
+    scheduler: str | None = None,
+    retry_errors: bool = False,
+    client: Any = None,
+    max_in_flight: int | None = None,
+    on_start: Callable[[int], None] | None = None,
+    on_row: Callable[[dict[str, Any]], None] | None = None,
+) -> BatchStats:
+    """Run every pair not yet in ``results_path`` and append one row per pair to it.
+
+    Args:
+        pairs: the pair list (``read_pairs``); images are ``images_root / name``.
+        results_path: the JSONL results file, created or resumed.
+        cameras: cameras by image name (None: uncalibrated).
+        options: analyze options (default ``AnalyzeOptions()``).
+        cache_root: the feature cache folder (default: ``<results_path>.features`` beside it).
+        executor: "dask" (an embedded LocalCluster, or ``scheduler``) or "processes" (a local
+            ``ProcessPoolExecutor``, same tasks; used to measure Dask's overhead).
+        workers: worker processes of an embedded cluster or pool (default: the usable cores).
+        scheduler: address of an existing Dask scheduler, e.g. "tcp://host:8786" (Dask only).
+        retry_errors: drop error rows from the results file and run those pairs again.
+        client: an open ``distributed.Client`` to run on (reused across calls; Dask only).
+        max_in_flight: pairs submitted at a time (default: 4 per worker + 8).
+        on_start: called with the number of pairs to run, before the first one.
+        on_row: called with each row once it is durably written.
+    """
+    if executor not in EXECUTORS:
+        raise InputError(f"executor: expected one of {', '.join(EXECUTORS)}, got {executor!r}")
+    if workers is not None and workers < 1:
+        raise InputError(f"--workers: expected an integer >= 1, got {workers}")
+    if scheduler is not None and executor != "dask":
+        raise InputError("scheduler: only the dask executor connects to a scheduler")
+    options = options or AnalyzeOptions()
+    cameras = cameras or CameraSet()
+    root = Path(images_root).resolve()  # workers on other machines do not share our working folder
+    if not root.is_dir():
+        raise InputError(f"--images: expected a folder, got {root}")
+    results_path = Path(results_path)
+    cache = (
+        Path(cache_root)
+        if cache_root is not None
+        else results_path.with_name(results_path.name + ".features")
+    )
+    cache = cache.resolve()
+    cameras.check_covers(unique_images(pairs))
+    settings = FeatureSettings.from_options(options)
+    stats = BatchStats(total=len(pairs))
+    with ResultsLog(results_path, retry_errors=retry_errors) as log:
+        stats.truncated = log.truncated
+        todo = [pair for pair in pairs if not log.done(pair.key)]
+        stats.skipped = len(pairs) - len(todo)
+        stats.images = len(unique_images(todo))
+        if on_start is not None:
+            on_start(len(todo))
+        if not todo:
+            return stats
+        job = _Job(root, cameras, options, settings, str(cache), max_in_flight)
+        if executor == "dask":
+            events = _run_dask(job, todo, workers, scheduler, stats, client)
+        else:
+            events = _run_processes(job, todo, workers, stats)
+        for row, worker, detections in events:
+            if worker is not None:
+                stats.note_worker(worker)
+            for detected in detections:
+                if detected["worker"] is not None:
+                    stats.note_worker(detected["worker"])
+                if detected["error"] is None:
+                    stats.detections += int(detected["computed"])
+                    stats.cache_hits += int(not detected["computed"])
+            if row is None:
+                continue
+            log.append(row)
+            stats.ran += 1
+            stats.errors += row["status"] == "error"
+            if on_row is not None:
+                on_row(row)
+    return stats
+
+
+@dataclass(frozen=True)
+class _Job:
+    root: Path
+    cameras: CameraSet
+    options: AnalyzeOptions
+    settings: FeatureSettings
+    cache: str
+    max_in_flight: int | None = None
+
+    def window(self, workers: int) -> int:
+        return self.max_in_flight or 4 * max(1, workers) + 8
+
+    def detect_args(self, name: str) -> tuple:
+        return (name, str(self.root / name), self.settings, self.cache)
+
+    def pair_args(self, pair: Pair, detected1: Any, detected2: Any) -> tuple:
+        return (
+            pair.name1,
+            pair.name2,
+            str(self.root / pair.name1),
+            str(self.root / pair.name2),
+            detected1,
+            detected2,
+            self.cameras.camera_of(pair.name1),
+            self.cameras.camera_of(pair.name2),
+            self.options,
+            self.cache,
+        )
+
+
+def _detection(name: str, future: Any) -> dict[str, Any]:
+    """A detection task's result; a worker that died while detecting makes an error like any other."""
+    try:
+        return future.result()
+    except Exception as exc:
+        return {"name": name, "digest": None, "error": error_record(exc), "computed": False, "worker": None}
+
+
+#: (row or None, worker stats or None, finished detections) as the runners yield them.
+_Event = tuple[dict[str, Any] | None, dict[str, Any] | None, list[dict[str, Any]]]
+
+
+@contextmanager
+def _single_thread_env() -> Iterator[None]:
+    """Workers started inside inherit one-thread BLAS / OpenMP settings (unless the user set them)."""
+    saved = {name: os.environ.get(name) for name in SINGLE_THREAD_ENV}
+    for name, value in SINGLE_THREAD_ENV.items():
+        os.environ.setdefault(name, value)
+    try:
+        yield
+    finally:
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
+
+
+@contextmanager
+def dask_client(workers: int | None = None, scheduler: str | None = None):
+    """A ``distributed.Client`` on ``scheduler``, or on an embedded LocalCluster of ``workers``
+    single-threaded processes (closed on exit)."""
+    import dask
+    from distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        try:
+            client = Client(scheduler, timeout="20s")
+        except (OSError, TimeoutError) as exc:
+            raise InputError(f"--scheduler: cannot connect to {scheduler}: {exc}") from None
+        with client:
+            yield client
+        return
+    with _single_thread_env(), dask.config.set(CLUSTER_CONFIG):
+        cluster = LocalCluster(
+            n_workers=workers or default_workers(),
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            silence_logs=logging.ERROR,
+        )
+    with cluster, Client(cluster) as client:
+        yield client
+
+
+@contextmanager
+def _given(client: Any) -> Iterator[Any]:
+    yield client
+
+
+def _run_dask(job: _Job, todo: list[Pair], workers, scheduler, stats: BatchStats, given) -> Iterator[_Event]:
+    """Pipelined: a pair is admitted (at most ``window`` at a time), its images' detections are
+    submitted if new, and the pair task is submitted once both are back in the driver, with their
+    small results as plain arguments. Pair tasks then have no task dependencies, so the scheduler
+    places each on whichever worker is free instead of next to the detection results, and no
+    worker waits on a transfer from another."""
+    from distributed import as_completed
+
+    with dask_client(workers, scheduler) if given is None else _given(given) as client:
+        started, cpu_started = time.perf_counter(), time.process_time()
+        window = job.window(len(client.scheduler_info(n_workers=-1)["workers"]))
+        token = uuid.uuid4().hex[:12]
+        numbers = itertools.count()  # task keys must never repeat within a client
+        detected: dict[str, dict[str, Any]] = {}  # image name -> detection result
+        waiting: dict[str, list[Pair]] = {}  # image name -> admitted pairs waiting for it
+        task_of: dict[str, tuple[str, Any]] = {}  # future key -> ("detect", name) or ("pair", Pair)
+        running = as_completed()
+
+        def submit(kind: str, item: Any, function, *args) -> None:
+            future = client.submit(function, *args, key=f"epipolar-{kind}-{token}-{next(numbers)}")
+            task_of[future.key] = (kind, item)
+            running.add(future)
+
+        def ready(pair: Pair) -> None:
+            if pair.name1 in detected and pair.name2 in detected:
+                args = job.pair_args(pair, detected[pair.name1], detected[pair.name2])
+                submit("pair", pair, pair_task, *args)
+
+        def admit(pair: Pair) -> None:
+            for name in dict.fromkeys((pair.name1, pair.name2)):
+                if name not in detected:
+                    if name not in waiting:
+                        waiting[name] = []
+                        submit("detect", name, detect_task, *job.detect_args(name))
+                    waiting[name].append(pair)
+            ready(pair)
+
+        queue = iter(todo)
+        for pair in itertools.islice(queue, window):
+            admit(pair)
+        for future in running:
+            kind, item = task_of.pop(future.key)
+            if kind == "detect":
+                detected[item] = _detection(item, future)
+                future.release()
+                yield None, None, [detected[item]]
+                for pair in waiting.pop(item):
+                    ready(pair)
+                continue
+            try:
+                row, worker = future.result()
+            except Exception as exc:  # a worker died (KilledWorker) or the task could not run
+                row, worker = error_row(item.name1, item.name2, error_record(exc)), None
+            future.release()
+            following = next(queue, None)
+            if following is not None:
+                admit(following)
+            stats.seconds = time.perf_counter() - started
+            stats.driver_cpu_seconds = time.process_time() - cpu_started
+            yield row, worker, []
+
+
+def _run_processes(job: _Job, todo: list[Pair], workers, stats: BatchStats) -> Iterator[_Event]:
+    import multiprocessing
+
+    context = multiprocessing.get_context("spawn")  # fork would copy the driver's thread pools
+    with _single_thread_env():
+        pool = ProcessPoolExecutor(workers or default_workers(), mp_context=context, initializer=pin_threads)
+    with pool:
+        pool.submit(pin_threads).result()  # start the workers before the clock, as for Dask
+        started, cpu_started = time.perf_counter(), time.process_time()
+        names = unique_images(todo)
+        futures = [pool.submit(detect_task, *job.detect_args(name)) for name in names]
+        detected = {name: _detection(name, future) for name, future in zip(names, futures, strict=True)}
+        yield None, None, list(detected.values())
+        queue = iter(todo)
+        window = job.window(workers or default_workers())
+        pending = {}
+        for pair in itertools.islice(queue, window):
+            pending[
+                pool.submit(pair_task, *job.pair_args(pair, detected[pair.name1], detected[pair.name2]))
+            ] = pair
+        while pending:
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for future in done:
+                pair = pending.pop(future)
+                try:
+                    row, worker = future.result()
+                except Exception as exc:  # a worker process died
+                    row, worker = error_row(pair.name1, pair.name2, error_record(exc)), None
+                following = next(queue, None)
+                if following is not None:
+                    args = job.pair_args(following, detected[following.name1], detected[following.name2])
+                    pending[pool.submit(pair_task, *args)] = following
+                stats.seconds = time.perf_counter() - started
+                stats.driver_cpu_seconds = time.process_time() - cpu_started
+                yield row, worker, []
