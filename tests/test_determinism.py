@@ -70,3 +70,21 @@ def test_depth_outputs_are_identical_in_two_processes(tmp_path, motorcycle_files
         disparities.append((out / "disparity.pfm").read_bytes())
     assert summaries[0] == summaries[1]
     assert disparities[0] == disparities[1]
+
+
+def test_batch_rows_are_identical_in_two_processes(tmp_path, motorcycle_files):
+    left, right, K = motorcycle_files
+    pairs = tmp_path / "pairs.txt"
+    pairs.write_text(f"{left.name} {right.name}\n{right.name} {left.name}\n")
+    runs = []
+    for run in range(2):
+        out = tmp_path / f"rows{run}.jsonl"
+        done = run_cli(
+            "batch", str(pairs), "--images", str(left.parent), "-o", str(out), "--K", K,
+            "--cache", str(tmp_path / f"cache{run}"), "--workers", "1", "-q",
+        )  # fmt: skip
+        assert done.returncode == 0, done.stderr
+        rows = [strip_timings(json.loads(line)) for line in out.read_text().splitlines()]
+        runs.append(sorted(json.dumps(row, sort_keys=True) for row in rows))
+    assert len(runs[0]) == 2
+    assert runs[0] == runs[1]

@@ -53,3 +53,15 @@ def test_mutated_inputs_give_no_tracebacks_hangs_or_messy_failures(tmp_path):
     # The mutations really break things, and some inputs stay usable: both outcomes occur.
     assert summary[fuzz.CLEAN_ERROR] > CI_CASES // 2
     assert summary[fuzz.OK] > 0
+
+
+def test_batch_results_check_finds_lost_and_repeated_pairs(tmp_path):
+    results = tmp_path / "rows.jsonl"
+    case = fuzz.Case("batch", "x", (), str(results), ("a b", "c d"))
+    assert fuzz.lost_or_duplicated(case) == "no results file"
+    results.write_text('{"pair": "a b"}\n{"pair": "c d"}\n')
+    assert fuzz.lost_or_duplicated(case) is None
+    results.write_text('{"pair": "a b"}\n{"pair": "a b"}\n')
+    assert "lost ['c d'], duplicated ['a b']" in fuzz.lost_or_duplicated(case)
+    results.write_text('{"pair": "a b"}\n{"pai')
+    assert "unreadable row" in fuzz.lost_or_duplicated(case)

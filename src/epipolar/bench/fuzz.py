@@ -30,8 +30,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-#: Outcome kinds; only the first two are acceptable.
+#: Outcome kinds; only the first two are acceptable. DATA_LOSS: a batch run that lost or repeated a pair.
 OK, CLEAN_ERROR, TRACEBACK, HANG, BAD_FAILURE = "ok", "clean_error", "traceback", "hang", "bad_failure"
+DATA_LOSS = "data_loss"
 
 
 @dataclass(frozen=True)
@@ -41,6 +42,9 @@ class Case:
     command: str
     mutation: str
     args: tuple[str, ...]
+    #: For batch cases: the results file and the pair keys that must each have exactly one row.
+    results: str | None = None
+    expected_pairs: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -344,12 +348,79 @@ def _calibrate_case(seeds: dict[str, Path], folder: Path, index: int, rng: np.ra
     return Case("calibrate", mutation, (*args, "-o", str(views / "rig.yaml"), "-q"))
 
 
+def _batch_case(seeds: dict[str, Path], folder: Path, index: int, rng: np.random.Generator) -> Case:
+    """``epipolar batch PAIRS --images DIR -o results.jsonl``: a broken image or pair list among good ones.
+
+    Whatever breaks, every listed pair must end with exactly one row (a result or its error):
+    no pair lost, none duplicated.
+    """
+    images = folder / f"case{index:05d}_images"
+    images.mkdir()
+    names = ["a.png", "b.png", "c.jpg", "d.jpg"]
+    sources = [seeds["image1.png"], seeds["image2.png"], seeds["image1.jpg"], seeds["image2.jpg"]]
+    for name, source in zip(names, sources, strict=True):
+        (images / name).write_bytes(source.read_bytes())
+    pairs = ["a.png b.png", "c.jpg d.jpg", "a.png d.jpg", "b.png c.jpg"]
+    target = str(rng.choice(["image", "image", "missing_image", "pairs_text"]))
+    mutation = "structural:missing_image"
+    if target == "image":
+        victim = str(rng.choice(names))
+        broken, name = _broken_copy(images / victim, folder, index, "batch", rng, text=False)
+        broken.replace(images / victim)
+        mutation = f"image:{name}"
+    elif target == "missing_image":
+        pairs.append("a.png does-not-exist.png")
+    pair_file = folder / f"case{index:05d}_pairs.txt"
+    pair_file.write_text("\n".join(pairs) + "\n")
+    if target == "pairs_text":
+        broken, name = _broken_copy(pair_file, folder, index, "pairs", rng, text=True)
+        pair_file = broken
+        mutation = f"pairs:{name}"
+        pairs = []  # a broken list may fail as a whole (exit 2) or list other pairs: not checked
+    results = folder / f"case{index:05d}_results.jsonl"
+    args = (
+        "batch",
+        str(pair_file),
+        "--images",
+        str(images),
+        "-o",
+        str(results),
+        "--K",
+        "420,420,199.5,149.5",
+    )
+    return Case("batch", mutation, (*args, "--workers", "1", "-q"), str(results), tuple(pairs))
+
+
+def lost_or_duplicated(case: Case) -> str | None:
+    """For a batch case, what is wrong with its results file (None when every pair has one row)."""
+    if case.results is None or not case.expected_pairs:
+        return None
+    path = Path(case.results)
+    if not path.exists():
+        return "no results file"
+    keys = []
+    for line in path.read_text(encoding="utf-8").splitlines():
+        try:
+            keys.append(json.loads(line)["pair"])
+        except (ValueError, KeyError, TypeError):
+            return f"unreadable row: {line[:80]!r}"
+    counts = Counter(keys)
+    lost = [key for key in case.expected_pairs if counts[key] == 0]
+    twice = [key for key, n in counts.items() if n > 1]
+    if lost or twice:
+        return f"lost {lost}, duplicated {twice}"
+    return None
+
+
 #: Case builders per command; other commands add theirs here.
 CASE_BUILDERS: dict[str, Callable[[dict[str, Path], Path, int, np.random.Generator], Case]] = {
     "analyze": _analyze_case,
+    "batch": _batch_case,
     "calibrate": _calibrate_case,
     "depth": _depth_case,
 }
+#: Relative share of cases per command: a batch case starts a Dask cluster (seconds), so fewer.
+CASE_WEIGHTS = {"analyze": 4, "batch": 1, "calibrate": 3, "depth": 3}
 
 
 def generate_cases(folder: Path, n: int, seed: int = 0, commands: Iterable[str] | None = None) -> list[Case]:
@@ -360,7 +431,8 @@ def generate_cases(folder: Path, n: int, seed: int = 0, commands: Iterable[str] 
         raise ValueError(f"commands: unknown {unknown}; known: {sorted(CASE_BUILDERS)}")
     seeds = write_seed_inputs(folder / "seeds")
     rng = np.random.default_rng(seed)
-    return [CASE_BUILDERS[chosen[i % len(chosen)]](seeds, folder, i, rng) for i in range(n)]
+    cycle = [name for name in chosen for _ in range(CASE_WEIGHTS.get(name, 1))]
+    return [CASE_BUILDERS[cycle[i % len(cycle)]](seeds, folder, i, rng) for i in range(n)]
 
 
 # ---- running -------------------------------------------------------------------------------------------
@@ -422,7 +494,8 @@ class _Worker:
     def __init__(self) -> None:
         context = multiprocessing.get_context("spawn")
         self.connection, child = context.Pipe()
-        self.process = context.Process(target=_worker, args=(child,), daemon=True)
+        # Not a daemon: batch cases start Dask worker processes, which a daemonic process may not.
+        self.process = context.Process(target=_worker, args=(child,), daemon=False)
         self.process.start()
 
     def run(self, args: tuple[str, ...], timeout_s: float):
@@ -459,7 +532,11 @@ def run_cases(
                 outcome = Outcome(case, HANG, None, "", seconds)
             else:
                 exit_code, stderr, uncaught = answer
-                outcome = Outcome(case, classify(exit_code, stderr, uncaught), exit_code, stderr, seconds)
+                kind = classify(exit_code, stderr, uncaught)
+                loss = lost_or_duplicated(case) if kind == OK else None
+                if loss is not None:
+                    kind, stderr = DATA_LOSS, f"{stderr}\n{loss}"
+                outcome = Outcome(case, kind, exit_code, stderr, seconds)
                 if uncaught == "crash":
                     worker.close(kill=True)
                     worker = _Worker()
@@ -476,7 +553,7 @@ def summarize(outcomes: list[Outcome]) -> dict:
     kinds = Counter(outcome.kind for outcome in outcomes)
     return {
         "cases": len(outcomes),
-        **{kind: kinds.get(kind, 0) for kind in (OK, CLEAN_ERROR, TRACEBACK, HANG, BAD_FAILURE)},
+        **{kind: kinds.get(kind, 0) for kind in (OK, CLEAN_ERROR, TRACEBACK, HANG, BAD_FAILURE, DATA_LOSS)},
         "per_command": dict(Counter(outcome.case.command for outcome in outcomes)),
         "per_mutation": dict(Counter(outcome.case.mutation.split(":")[-1] for outcome in outcomes)),
         "slowest_s": max((outcome.seconds for outcome in outcomes), default=0.0),
