@@ -23,11 +23,18 @@ from rich.text import Text
 from epipolar.cli.common import (
     EXIT_GATE,
     EXIT_RELIABLE,
-    BackendName,
+    BackendOption,
     CameraOption,
-    FeatureName,
+    CrossCheckOption,
+    FeaturesOption,
     KOption,
-    PresetName,
+    MaxFeaturesOption,
+    MaxSideOption,
+    PresetOption,
+    RatioOption,
+    SeedOption,
+    ThresholdOption,
+    TopKOption,
     app,
     as_cli_option_error,
     check_writable,
@@ -56,18 +63,6 @@ _GATE = {
     "weak": {None, "unreliable", "weak"},
 }
 
-FeaturesOption = Annotated[FeatureName | None, typer.Option(help="Detector.")]
-MaxFeaturesOption = Annotated[int | None, typer.Option(help="Feature budget per image.")]
-MaxSideOption = Annotated[
-    int | None, typer.Option(help="Detect on images downscaled to this longer side (px).")
-]
-RatioOption = Annotated[float | None, typer.Option(help="Lowe ratio-test bound (default 0.8).")]
-CrossCheckOption = Annotated[bool, typer.Option(help="Keep only mutual nearest-neighbour matches.")]
-TopKOption = Annotated[int | None, typer.Option(help="Keep at most K best matches before RANSAC.")]
-ThresholdOption = Annotated[float | None, typer.Option(help="Inlier threshold, px.")]
-BackendOption = Annotated[BackendName | None, typer.Option(help="Robust estimator.")]
-PresetOption = Annotated[PresetName | None, typer.Option(help="Named option preset.")]
-SeedOption = Annotated[int | None, typer.Option(help="RANSAC seed.")]
 WorkersOption = Annotated[
     int | None,
     typer.Option(help="Worker processes of the embedded Dask cluster (default: the usable cores)."),

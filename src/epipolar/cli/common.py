@@ -190,3 +190,17 @@ MaxPixelsOption = Annotated[
         "--max-pixels", min=1, help="Refuse images over this many pixels, from the header (default 100 MP)."
     ),
 ]
+
+# Analysis options shared by analyze, report, batch and sequence (None: the preset's value).
+FeaturesOption = Annotated[FeatureName | None, typer.Option(help="Detector.")]
+MaxFeaturesOption = Annotated[int | None, typer.Option(help="Feature budget per image.")]
+MaxSideOption = Annotated[
+    int | None, typer.Option(help="Detect on images downscaled to this longer side (px).")
+]
+RatioOption = Annotated[float | None, typer.Option(help="Lowe ratio-test bound (default 0.8).")]
+CrossCheckOption = Annotated[bool, typer.Option(help="Keep only mutual nearest-neighbour matches.")]
+TopKOption = Annotated[int | None, typer.Option(help="Keep at most K best matches before RANSAC.")]
+ThresholdOption = Annotated[float | None, typer.Option(help="Inlier threshold, px.")]
+BackendOption = Annotated[BackendName | None, typer.Option(help="Robust estimator.")]
+PresetOption = Annotated[PresetName | None, typer.Option(help="Named option preset.")]
+SeedOption = Annotated[int | None, typer.Option(help="RANSAC seed.")]
