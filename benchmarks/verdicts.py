@@ -14,12 +14,15 @@ its own pose; label sets: the expected label. COLMAP runs ``pycolmap.estimate_tw
 its defaults (4 px RANSAC threshold, its own checks) on exactly our matches, with a prior focal length
 when K is known.
 
-Features and matches are cached under benchmarks/.cache/verdicts (git-ignored), so reruns only redo
-estimation and diagnosis. The diagnosis cost is measured in the same run: time of the H fit and of
-``diagnose`` (every check, including the second-motion fit) against the rest of ``analyze``
-(detection and matching from the cached first run, F / E fits, pose).
+Matches come from ``analyze``'s defaults (``AnalyzeOptions()``: detector, feature budget, working image
+side) unless ``--features`` / ``--max-features`` / ``--max-image-side`` say otherwise. They are cached
+under benchmarks/.cache/verdicts/<features>-<budget>-<side> (git-ignored), so reruns only redo
+estimation and diagnosis (with the default backend). The diagnosis cost is measured in the same run:
+time of the H fit and of ``diagnose`` (every check, including the second-motion fit) against the
+rest of ``analyze`` (detection and matching from the cached first run, F / E fits, pose).
 
-    .venv/bin/python benchmarks/verdicts.py [--data ../shared/data] [--features orb] [--sets ...]
+    .venv/bin/python benchmarks/verdicts.py [--data ../shared/data] [--sets ...]
+    .venv/bin/python benchmarks/verdicts.py --features orb --max-features 4000 --max-image-side 0
 """
 
 from __future__ import annotations
@@ -35,6 +38,7 @@ import numpy as np
 from epipolar import analyze
 from epipolar.bench.datasets import kitti_pairs, scannet_pairs, strecha_pairs
 from epipolar.camera import Camera
+from epipolar.config import AnalyzeOptions
 from epipolar.geometry import pose_error_deg
 from epipolar.io.images import read_image_size
 from epipolar.results import Matches, jsonify
@@ -111,10 +115,30 @@ def load_cases(data: Path, sets: list[str]) -> list[Case]:
     return cases
 
 
-def cached_matches(case: Case, features: str) -> tuple[Matches, float]:
+@dataclass(frozen=True)
+class Detection:
+    """How the matches are made: detector, feature budget, working image side (None: full resolution)."""
+
+    features: str
+    max_features: int
+    max_image_side: int | None
+
+    @property
+    def key(self) -> str:
+        return f"{self.features}-{self.max_features}-{self.max_image_side or 'full'}"
+
+    def options(self) -> dict:
+        return {
+            "features": self.features,
+            "max_features": self.max_features,
+            "max_image_side": self.max_image_side,
+        }
+
+
+def cached_matches(case: Case, detection: Detection) -> tuple[Matches, float]:
     """The pair's matches (and detection + matching seconds) from the cache, computing them once."""
     safe = case.name.replace(" ", "__").replace("/", "_")
-    path = CACHE / features / case.set / f"{safe}.npz"
+    path = CACHE / detection.key / case.set / f"{safe}.npz"
     if path.exists():
         z = np.load(path, allow_pickle=False)
         counts = dict(zip(z["count_keys"].tolist(), z["count_values"].tolist(), strict=True))
@@ -129,7 +153,7 @@ def cached_matches(case: Case, features: str) -> tuple[Matches, float]:
             counts,
         )
         return found, float(z["seconds"])
-    result = analyze(case.image1, case.image2, case.camera1, case.camera2, features=features)
+    result = analyze(case.image1, case.image2, case.camera1, case.camera2, **detection.options())
     m = result.matches
     seconds = result.timings["detection"] + result.timings["matching"]
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -194,13 +218,13 @@ def colmap_label(case: Case, found: Matches) -> tuple[str, float | None]:
     return label, error
 
 
-def run(cases: list[Case], features: str, colmap: bool) -> list[dict]:
+def run(cases: list[Case], detection: Detection, colmap: bool) -> list[dict]:
     rows = []
     for case in cases:
-        found, detect_seconds = cached_matches(case, features)
+        found, detect_seconds = cached_matches(case, detection)
         tic = time.perf_counter()
         result = analyze(
-            case.image1, case.image2, case.camera1, case.camera2, matches=found, features=features
+            case.image1, case.image2, case.camera1, case.camera2, matches=found, **detection.options()
         )
         seconds = time.perf_counter() - tic
         error = None
@@ -308,17 +332,26 @@ def print_tables(rows: list[dict]) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--data", type=Path, default=DEFAULT_DATA)
-    parser.add_argument("--features", default="orb")
+    defaults = AnalyzeOptions()
+    parser.add_argument("--features", default=defaults.features)
+    parser.add_argument("--max-features", type=int, default=defaults.max_features)
+    parser.add_argument(
+        "--max-image-side",
+        type=int,
+        default=defaults.max_image_side or 0,
+        help="Working image side for detection, px (0: full resolution).",
+    )
     parser.add_argument(
         "--sets", nargs="+", default=list(POSE_SETS + LABEL_SETS), choices=list(POSE_SETS + LABEL_SETS)
     )
     parser.add_argument("--no-colmap", action="store_true", help="Skip COLMAP's labels.")
     parser.add_argument("--rows", type=Path, help="Also write every row (with metrics) to this JSON file.")
     args = parser.parse_args()
-    rows = run(load_cases(args.data, args.sets), args.features, not args.no_colmap)
+    detection = Detection(args.features, args.max_features, args.max_image_side or None)
+    rows = run(load_cases(args.data, args.sets), detection, not args.no_colmap)
     if args.rows:
         args.rows.write_text(json.dumps(jsonify(rows), indent=1))
-    print(f"features: {args.features}")
+    print(f"matches: {detection.key}, backend: {AnalyzeOptions().backend}")
     print_tables(rows)
 
 
