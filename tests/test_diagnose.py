@@ -332,3 +332,91 @@ def test_labels_over_seeds_with_noise_and_outliers(seed, kind, calibrated, confi
     K1, K2 = (s.K1, s.K2) if calibrated else (None, None)
     d = run(s.pts1, s.pts2, K1, K2).diagnosis
     assert (d.configuration, d.verdict) == (configuration, verdict), [r.message for r in d.failed]
+
+
+def _plane_plus(n_plane: int, n_off: int, seed: int = 3):
+    """A planar scene plus ``n_off`` points of a 3D scene seen by the same two cameras."""
+    plane = make_scene(seed=seed, n_points=n_plane, noise_px=0.2, planar=True)
+    depth = make_scene(seed=seed, n_points=n_off, noise_px=0.2, depth_range=(2.0, 4.0))
+    assert np.allclose(plane.R, depth.R) and np.allclose(plane.K1, depth.K1)
+    return plane, np.vstack([plane.pts1, depth.pts1]), np.vstack([plane.pts2, depth.pts2])
+
+
+def test_a_few_points_off_a_plane_leave_it_planar():
+    # 8 real off-plane points: F fits them, but so few are no evidence of a second depth layer.
+    _, pts1, pts2 = _plane_plus(300, 8)
+    d = run(pts1, pts2).diagnosis
+    assert 0 < d.metrics["off_plane_inliers"] < 15 and d.metrics["off_plane_share"] < 0.1
+    assert d.configuration == "planar_or_panoramic", d.reason("homography")
+
+
+@pytest.mark.parametrize(("n_plane", "n_off"), [(300, 60), (100, 14)])
+def test_a_second_depth_layer_is_not_planar(n_plane, n_off):
+    # 60 points off the plane (>= min_inliers), or 14 that are > 10 % of a small match set.
+    s, pts1, pts2 = _plane_plus(n_plane, n_off)
+    d = run(pts1, pts2).diagnosis
+    assert d.metrics["h_inlier_ratio"] > 0.8, "H still keeps most inliers: the off-plane points decide"
+    assert d.configuration == "uncalibrated" and d.reason("homography").passed is True
+    calibrated = run(pts1, pts2, s.K1, s.K2).diagnosis
+    assert calibrated.configuration == "calibrated", calibrated.reason("homography")
+
+
+def test_many_to_one_matches_off_the_plane_do_not_count():
+    from epipolar.diagnose.metrics import one_to_one_mask
+
+    _, pts1, pts2 = _plane_plus(300, 60)
+    n = len(pts1)
+    indices = np.stack([np.arange(n), np.arange(n)], axis=1)
+    indices[300::2, 1] = indices[301::2, 1]  # the off-plane matches share image-2 keypoints in pairs
+    found = Matches(pts1, pts2, indices, np.ones(n), np.full(n, 0.5), "sift", "bf+ratio", {"matches": n})
+    assert not one_to_one_mask(found)[300:].any() and one_to_one_mask(found)[:300].all()
+    d = analyze(BLANK, BLANK, matches=found).diagnosis
+    assert d.metrics["off_plane_inliers"] == 0
+    assert d.configuration == "planar_or_panoramic"
+    user = Matches.from_points(pts1, pts2)  # no keypoint indices: every match counts
+    assert one_to_one_mask(user).all()
+
+
+def test_few_inliers_with_a_pinned_pose_are_reliable_and_uncalibrated_weak():
+    s = make_scene(seed=12, n_points=30, noise_px=0.2, rotation_deg=8.0)
+    d = run(s.pts1, s.pts2, s.K1, s.K2).diagnosis
+    assert d.metrics["num_inliers"] < 50 and d.metrics["translation_std_deg"] < 1.0
+    assert d.reason("enough_inliers").passed is True and d.verdict == "reliable", [
+        r.message for r in d.failed
+    ]
+    # Without K nothing measures the pose's uncertainty: few inliers stay a warning.
+    u = run(s.pts1, s.pts2).diagnosis
+    assert u.reason("enough_inliers").passed is False and u.verdict == "weak"
+
+
+def test_parallax_rank_is_capped_at_the_upper_quartile():
+    from epipolar.diagnose.metrics import parallax_deg
+
+    for n in (40, 400):
+        s = make_scene(seed=13, n_points=n, noise_px=0.0, rotation_deg=5.0)
+        pose = run(s.pts1, s.pts2, s.K1, s.K2).pose
+        angles = np.sort(pose.angles_deg[pose.in_front])[::-1]
+        assert parallax_deg(pose) == pytest.approx(angles[min(50, angles.size // 4)])
+
+
+def test_median_triangulation_angle_past_what_descriptors_match_is_unreliable():
+    # Camera 2 looks at the points from the side: every point is seen under a ~90 deg change of view.
+    rng = np.random.default_rng(14)
+    X = np.array([0.0, 0.0, 2.0]) + rng.uniform(-0.5, 0.5, (200, 3))
+    R = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
+    C = np.array([2.0, 0.0, 2.0])
+    K = np.array([[800.0, 0, 512], [0, 800.0, 384], [0, 0, 1]])
+    x1 = X @ K.T
+    x2 = (X - C) @ R.T @ K.T
+    pts1, pts2 = x1[:, :2] / x1[:, 2:], x2[:, :2] / x2[:, 2:]
+    d = run(pts1, pts2, K, K).diagnosis
+    assert d.metrics["median_triangulation_angle_deg"] > 60
+    assert d.reason("viewpoint").passed is False and d.verdict == "unreliable"
+    assert ACTIONS["viewpoint"] in d.actions
+
+
+def test_distortion_needs_a_significant_correlation():
+    s = make_scene(seed=15, n_points=30, noise_px=0.3, rotation_deg=8.0)
+    r = run(s.pts1, s.pts2, s.K1, s.K2).diagnosis.reason("distortion")
+    n = run(s.pts1, s.pts2, s.K1, s.K2).diagnosis.metrics["num_inliers"]
+    assert r.threshold == pytest.approx(max(0.3, 3.0 / np.sqrt(n - 1)))

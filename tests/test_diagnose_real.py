@@ -29,7 +29,16 @@ def test_planar_opencv_pairs_are_planar(shared_data, a, b):
     assert d.configuration == "planar_or_panoramic" and d.verdict == "unreliable"
 
 
-@pytest.mark.parametrize("name", ["castle", "valbonne"])
+@pytest.mark.parametrize("name", ["BruggeTower", "adam"])
+def test_homogr_planar_pairs_with_a_few_matches_off_the_plane_are_planar(shared_data, name):
+    # SIFT keeps 4-7 % of F's inliers off H here (too few points to be a second depth layer).
+    folder = shared_data / "homography" / "homogr"
+    a, b = (next(folder.glob(f"{name}{side}.*")) for side in "AB")
+    d = analyze(a, b).diagnosis
+    assert d.configuration == "planar_or_panoramic", d.reason("homography")
+
+
+@pytest.mark.parametrize("name", ["castle", "valbonne", "corr"])
 def test_kusvod2_non_planar_pairs_are_not_planar(shared_data, name):
     folder = shared_data / "fundamental" / "kusvod2"
     d = analyze(folder / f"{name}A.png", folder / f"{name}B.png").diagnosis

@@ -80,10 +80,13 @@ class DiagnosisOptions:
     #: H inliers / F inliers above this means a homography explains the matches
     #: (COLMAP's ``max_H_inlier_ratio = 0.8``) ...
     max_h_inlier_ratio: float = 0.8
-    #: ... unless at least this share of the primary inliers lies more than ``off_plane_factor`` H
-    #: thresholds off H: the parallax of a plane-plus-parallax scene (Irani & Anandan 1998). Measured on
-    #: the shared pairs: planar scenes 0.7-2.9 %, the 3D scenes 4-48 % (docs/benchmarks.md).
-    max_off_plane_share: float = 0.035
+    #: ... unless the one-to-one primary inliers more than ``off_plane_factor`` H thresholds off H (the
+    #: parallax of a plane-plus-parallax scene, Irani & Anandan 1998) are at least ``min_inliers`` (as
+    #: much evidence as any model needs: F's free epipole absorbs a few stray matches on a plane) or at
+    #: least this share of the inliers (a second depth layer in a small match set). Set on the shared
+    #: pairs (docs/benchmarks.md): planar pairs 0-5.4 % (SIFT at 512 px), up to 7 % (ORB at full
+    #: resolution); the rendered three-plane test scene 18.7 %.
+    max_off_plane_share: float = 0.1
     off_plane_factor: float = 3.0
     #: (ORB-SLAM's score ratio ``S_H / (S_H + S_F)`` is reported as a metric, not a gate: its 0.40-0.45
     #: bound assumes ORB-SLAM's two-image transfer scores.)
@@ -104,6 +107,9 @@ class DiagnosisOptions:
     min_in_front_share: float = 0.9
     #: The 50th-largest triangulation angle must reach this (deg); ORB-SLAM's ``minParallax = 1.0``.
     min_parallax_deg: float = 1.0
+    #: A median triangulation angle above this (deg) is a viewpoint change no local descriptor matches
+    #: across (Morel & Yu 2009: SIFT up to a transition tilt of about 2, i.e. 60 deg): wrong matches.
+    max_median_triangulation_angle_deg: float = 60.0
     #: First-order standard deviation of the translation direction above this (deg) is a warning.
     max_translation_std_deg: float = 1.0
     # --- calibration ---
@@ -142,8 +148,8 @@ class DiagnosisOptions:
             "min_inlier_ratio",
             "weak_inlier_ratio",
             "max_h_inlier_ratio",
-            "min_in_front_share",
             "max_off_plane_share",
+            "min_in_front_share",
             "min_grid_coverage",
             "min_hull_area_share",
             "watermark_min_share",

@@ -99,6 +99,7 @@ def diagnose(
         reasons += [scene.cheirality(metrics, calibrated, opts), scene.parallax(metrics, calibrated, opts)]
         if opts.extra_checks:
             reasons += [
+                scene.viewpoint(metrics, calibrated, opts),
                 scene.pose_uncertainty(metrics, calibrated, opts),
                 calibration.e_vs_f(metrics, calibrated, h.passed is False, opts),
                 calibration.focal(metrics, calibrated, h.passed is False, opts),

@@ -7,6 +7,10 @@ import math
 from epipolar.config import DiagnosisOptions
 from epipolar.results import Reason
 
+#: Standard deviations a count or correlation must be off before a calibration check fails: a one-sided
+#: 3-sigma test raises a false alarm on 0.13 % of good pairs (2 sigma: 2.3 %, too many for a gate).
+SIGNIFICANCE = 3.0
+
 
 def units(m: dict, threshold: float | None, opts: DiagnosisOptions) -> Reason:
     """Points that look normalized (spread of a few units) under a pixel threshold, or the reverse."""
@@ -40,9 +44,10 @@ def e_vs_f(m: dict, calibrated: bool, planar: bool, opts: DiagnosisOptions) -> R
     if not calibrated or ratio is None or planar:
         why = "F is ill-posed on a plane / rotation" if planar else "needs K and both fits"
         return Reason("e_vs_f", None, opts.min_e_f_inlier_ratio, None, f"Skipped: {why}.", "warn")
-    # The ratio of two inlier counts fluctuates: allow two binomial standard deviations for n F inliers.
+    # The ratio of two inlier counts fluctuates: allow SIGNIFICANCE binomial standard deviations for n
+    # F inliers.
     p = opts.min_e_f_inlier_ratio
-    bound = p - 2.0 * math.sqrt(p * (1.0 - p) / max(n, 1))
+    bound = p - SIGNIFICANCE * math.sqrt(p * (1.0 - p) / max(n, 1))
     ok = ratio >= bound
     text = f"E keeps {ratio:.0%} of F's inliers" + (
         "." if ok else ": the intrinsics do not fit these images (wrong K, or distortion not corrected)."
@@ -73,15 +78,18 @@ def focal(m: dict, calibrated: bool, planar: bool, opts: DiagnosisOptions) -> Re
 
 def distortion(m: dict, opts: DiagnosisOptions) -> Reason:
     """Residuals growing with the distance from the principal point: uncorrected radial distortion."""
-    corr = m.get("radial_residual_correlation")
-    if corr is None:
+    corr, n = m.get("radial_residual_correlation"), m.get("num_inliers") or 0
+    if corr is None or n < 3:
         return Reason(
             "distortion", None, opts.max_radial_correlation, None, "Skipped: too few inliers.", "warn"
         )
-    ok = corr <= opts.max_radial_correlation
-    text = f"Rank correlation of inlier residual with radius {corr:+.2f}" + (
+    # The correlation must be large (the option) and significant: Spearman's rho of n unrelated
+    # values has standard deviation 1 / sqrt(n - 1); few inliers reach 0.3 by chance.
+    bound = max(opts.max_radial_correlation, SIGNIFICANCE / math.sqrt(n - 1))
+    ok = corr <= bound
+    text = f"Rank correlation of inlier residual with radius {corr:+.2f} (bound {bound:.2f})" + (
         "."
         if ok
         else ": residuals grow towards the image border, the signature of uncorrected lens distortion."
     )
-    return Reason("distortion", corr, opts.max_radial_correlation, ok, text, severity="warn")
+    return Reason("distortion", corr, bound, ok, text, severity="warn")

@@ -28,6 +28,8 @@ ACTIONS: dict[str, str] = {
     "cheirality": "Many points lie behind a camera: check the intrinsics and that image 1 and image 2 are "
     "not swapped.",
     "parallax": "Low parallax: the translation direction is not trustworthy; choose frames further apart.",
+    "viewpoint": "The inliers would need a larger change of view than descriptors survive: they are wrong "
+    "matches; choose frames closer together or check that the images show the same place.",
     "pose_uncertainty": "The pose is poorly constrained: choose frames further apart, or raise the feature "
     "budget for more, better-spread inliers.",
     "e_vs_f": "E explains clearly fewer matches than F: check the intrinsics (K1 / K2, image size) and "

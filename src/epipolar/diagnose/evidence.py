@@ -63,6 +63,8 @@ def watermark(m: dict, opts: DiagnosisOptions) -> Reason:
 
 
 def enough_inliers(m: dict, opts: DiagnosisOptions) -> Reason:
+    """Under ``min_inliers`` no evidence (fail); under ``weak_inliers`` flaky (warn) unless the pose
+    covariance is known: then ``pose_uncertainty`` measures whether the inliers pin the pose down."""
     n = m["num_inliers"]
     if n < opts.min_inliers:
         return Reason(
@@ -73,6 +75,9 @@ def enough_inliers(m: dict, opts: DiagnosisOptions) -> Reason:
             f"Only {n} inliers: a model fits that many random matches, so they prove nothing.",
         )
     ok = n >= opts.weak_inliers
+    if not ok and m.get("translation_std_deg") is not None:
+        text = f"{n} inliers; whether they fix the pose is the pose uncertainty's check."
+        return Reason("enough_inliers", n, opts.min_inliers, True, text, severity="warn")
     text = f"{n} inliers." if ok else f"Only {n} inliers (fewer than {opts.weak_inliers}): the fit is flaky."
     return Reason("enough_inliers", n, opts.weak_inliers, ok, text, severity="warn")
 

@@ -22,6 +22,8 @@ from epipolar.results import Matches, ModelFit, Pose
 #: (F) and two (H) degrees of freedom, and the same per-point reward for both models.
 CHI2_F = 3.841
 CHI2_H = 5.991
+#: ORB-SLAM's rank of the parallax angle (Initializer::CheckRT: the 50th-largest, 0-based index 50).
+PARALLAX_RANK = 50
 
 
 @dataclass(frozen=True)
@@ -111,13 +113,19 @@ def basic_metrics(inp: Inputs, distinct: np.ndarray) -> dict:
 
 
 def parallax_deg(pose: Pose) -> float | None:
-    """The 50th-largest triangulation angle (deg) of the points in front of both cameras.
+    """ORB-SLAM's parallax: the 50th-largest triangulation angle (deg) of the points in front of both cameras.
 
-    ORB-SLAM's initializer (Initializer::CheckRT) uses it: a few dozen well-triangulated points fix
-    the translation direction, whatever the many distant ones do. None when no point is in front.
+    ORB-SLAM's initializer (Initializer::CheckRT) uses it on hundreds of matches: a few dozen
+    well-triangulated points fix the translation direction, whatever the many distant ones do. With
+    fewer than 200 points in front the rank is capped at the upper quartile (rank ``n / 4``), so the
+    measure stays a statement about the best-triangulated points instead of falling to the smallest
+    angle (a point near the epipole of forward motion has none). None when no point is in front.
     """
     angles = np.sort(pose.angles_deg[pose.in_front])[::-1]
-    return float(angles[min(50, angles.size - 1)]) if angles.size else None
+    if not angles.size:
+        return None
+    rank = min(PARALLAX_RANK, angles.size // 4)
+    return float(angles[rank])
 
 
 def _count(fit: ModelFit | None, distinct: np.ndarray) -> int | None:
@@ -145,14 +153,36 @@ def model_scores(inp: Inputs, distinct: np.ndarray) -> dict:
     return out
 
 
+def one_to_one_mask(matches: Matches) -> np.ndarray:
+    """(N,) bool, True on matches whose keypoints (in both images) take part in no other match.
+
+    A keypoint matched several times (repeated structure: one window matched to its copies) says at
+    most one of those matches is right. Matches without keypoint indices (user input, index -1)
+    count as one-to-one.
+    """
+    keep = np.ones(len(matches), dtype=bool)
+    for side in (0, 1):
+        idx = matches.indices[:, side]
+        known = idx >= 0
+        if known.any():
+            _, inverse, counts = np.unique(idx[known], return_inverse=True, return_counts=True)
+            keep[np.flatnonzero(known)[counts[inverse] > 1]] = False
+    return keep
+
+
 def off_plane_metrics(inp: Inputs, distinct: np.ndarray, opts: DiagnosisOptions) -> dict:
-    """Primary-model inliers that H misses by far: the parallax a plane (or a rotation) cannot explain."""
+    """Primary-model inliers that H misses by far: the parallax a plane (or a rotation) cannot explain.
+
+    Only one-to-one correspondences count: many-to-one matches onto copies of repeated structure lie
+    off H too, and F's free epipole absorbs them (docs/benchmarks.md: 60-75 % of SIFT's off-H inliers
+    on the planar pairs).
+    """
     primary, H = inp.primary, inp.models.get("H")
     out = {"off_plane_inliers": None, "off_plane_share": None}
     if primary is None or H is None or not primary.ok or not H.ok:
         return out
     inliers = primary.inliers & distinct
-    off = inliers & (H.residuals > opts.off_plane_factor * H.threshold_px)
+    off = inliers & one_to_one_mask(inp.matches) & (H.residuals > opts.off_plane_factor * H.threshold_px)
     out["off_plane_inliers"] = int(np.count_nonzero(off))
     n = int(np.count_nonzero(inliers))
     out["off_plane_share"] = out["off_plane_inliers"] / n if n else None

@@ -10,9 +10,12 @@ def homography(m: dict, calibrated: bool, opts: DiagnosisOptions) -> Reason:
     """H beside F / E: is the scene a plane (or the camera rotation-only)?
 
     Planar when H keeps more than ``max_h_inlier_ratio`` of the primary model's inliers (COLMAP's
-    ``max_H_inlier_ratio = 0.8``) and fewer than ``max_off_plane_share`` of them lie clearly off H (more
-    than ``off_plane_factor`` H thresholds): a real 3D scene with a dominant plane keeps such points,
-    the parallax F needs. ORB-SLAM's score ratio is reported beside.
+    ``max_H_inlier_ratio = 0.8``) and the one-to-one inliers clearly off H (more than
+    ``off_plane_factor`` H thresholds) are fewer than ``min_inliers`` and less than
+    ``max_off_plane_share`` of the inliers. On a plane every ``F = [e']x H`` fits, so F's free epipole
+    (2 dof) absorbs a few stray matches off H; a real second depth layer brings as much evidence as any
+    model needs (COLMAP's ``min_num_inliers = 15``) or, in a small match set, a sizable share of the
+    inliers. ORB-SLAM's score ratio is reported beside.
     """
     ratio, off, n_off = m["h_inlier_ratio"], m.get("off_plane_share"), m.get("off_plane_inliers")
     if ratio is None:
@@ -20,9 +23,11 @@ def homography(m: dict, calibrated: bool, opts: DiagnosisOptions) -> Reason:
             "homography", None, opts.max_h_inlier_ratio, None, "Skipped: no homography was fitted.", "warn"
         )
     score = m.get("h_score_ratio")
-    extra = "" if off is None else f"; {n_off} inliers ({off:.1%}) lie clearly off it"
+    extra = "" if off is None else f"; {n_off} one-to-one inliers ({off:.1%}) lie clearly off it"
     extra += "" if score is None else f"; ORB-SLAM score ratio {score:.2f}"
-    planar = ratio > opts.max_h_inlier_ratio and (off is None or off < opts.max_off_plane_share)
+    planar = ratio > opts.max_h_inlier_ratio and (
+        n_off is None or (n_off < opts.min_inliers and (off or 0.0) < opts.max_off_plane_share)
+    )
     if not planar:
         return Reason(
             "homography",
@@ -32,16 +37,12 @@ def homography(m: dict, calibrated: bool, opts: DiagnosisOptions) -> Reason:
             f"A homography keeps {ratio:.0%} of the inliers{extra}: the scene has depth.",
             severity="warn",
         )
-    # Planar scenes make F ill-posed (Hartley & Zisserman 11.9). E survives a plane: with some points off
-    # it the pose is determined (only a perfect plane leaves the two-fold ambiguity of Longuet-Higgins
-    # 1986), so a calibrated pair is only told; rotation_only then decides whether t exists.
+    # Planar scenes make F ill-posed (Hartley & Zisserman 11.9). E survives a plane only through enough
+    # points off it (a perfect plane leaves the two-fold ambiguity of Longuet-Higgins 1986), which this
+    # test found missing: a calibrated pair is weak; rotation_only then decides whether t exists.
     if calibrated:
-        severity = "warn" if (n_off or 0) < opts.min_inliers else "info"
-        consequence = (
-            "the translation direction is ambiguous (two-fold plane ambiguity)."
-            if severity == "warn"
-            else "E still holds through the points off the plane."
-        )
+        severity = "warn"
+        consequence = "the translation direction is ambiguous (two-fold plane ambiguity)."
     else:
         severity, consequence = "fail", "F is ill-posed."
     return Reason(
@@ -49,8 +50,9 @@ def homography(m: dict, calibrated: bool, opts: DiagnosisOptions) -> Reason:
         ratio,
         opts.max_h_inlier_ratio,
         False,
-        f"A homography keeps {ratio:.0%} of the inliers{extra}: the scene is (nearly) planar or the camera "
-        f"only rotated; {consequence}",
+        f"A homography keeps {ratio:.0%} of the inliers{extra} (fewer than {opts.min_inliers} and "
+        f"{opts.max_off_plane_share:.0%}): the scene is (nearly) planar or the camera only rotated; "
+        f"{consequence}",
         severity=severity,
     )
 
@@ -120,6 +122,29 @@ def parallax(m: dict, calibrated: bool, opts: DiagnosisOptions) -> Reason:
         "." if ok else f", below {opts.min_parallax_deg:g} deg: too little parallax to trust the translation."
     )
     return Reason("parallax", angle, opts.min_parallax_deg, ok, text, severity="warn")
+
+
+def viewpoint(m: dict, calibrated: bool, opts: DiagnosisOptions) -> Reason:
+    """An implausibly large parallax: the median inlier seen under a viewpoint change no descriptor survives.
+
+    The triangulation angle of a point is the angle between its two viewing rays, i.e. how much the
+    view of its surface patch changed. SIFT-like descriptors match up to about 60 deg of viewpoint
+    change (Morel & Yu 2009, ASIFT: transition tilt about 2; Mikolajczyk et al. 2005: matching collapses
+    past 50-60 deg on the graffiti wall). A median inlier beyond that means the inliers are wrong
+    matches that happen to fit the pose, and the pose is wrong.
+    """
+    median = m.get("median_triangulation_angle_deg")
+    limit = opts.max_median_triangulation_angle_deg
+    if not calibrated or median is None:
+        return Reason("viewpoint", None, limit, None, "Skipped: needs a calibrated pose.", "fail")
+    ok = median <= limit
+    text = f"Median triangulation angle {median:.1f} deg" + (
+        "."
+        if ok
+        else f", above {limit:g} deg: no local descriptor matches across such a change of view, so the "
+        "inliers are wrong matches and the pose is wrong."
+    )
+    return Reason("viewpoint", median, limit, ok, text, severity="fail")
 
 
 def pose_uncertainty(m: dict, calibrated: bool, opts: DiagnosisOptions) -> Reason:
