@@ -105,7 +105,8 @@ class DiagnosisOptions:
     # --- parallax and pose ---
     #: Share of triangulated inliers in front of both cameras (cheirality).
     min_in_front_share: float = 0.9
-    #: The 50th-largest triangulation angle must reach this (deg); ORB-SLAM's ``minParallax = 1.0``.
+    #: The 50th-largest triangulation angle (at most the upper quartile's rank when fewer than 200 points
+    #: are triangulated) must reach this (deg); ORB-SLAM's ``minParallax = 1.0``.
     min_parallax_deg: float = 1.0
     #: A median triangulation angle above this (deg) is a viewpoint change no local descriptor matches
     #: across (Morel & Yu 2009: SIFT up to a transition tilt of about 2, i.e. 60 deg): wrong matches.
