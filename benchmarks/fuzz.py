@@ -36,7 +36,7 @@ def main() -> None:
         seconds = time.perf_counter() - tic
 
     summary = fuzz.summarize(outcomes)
-    kinds = (fuzz.OK, fuzz.CLEAN_ERROR, fuzz.TRACEBACK, fuzz.HANG, fuzz.BAD_FAILURE)
+    kinds = (fuzz.OK, fuzz.CLEAN_ERROR, fuzz.TRACEBACK, fuzz.HANG, fuzz.BAD_FAILURE, fuzz.DATA_LOSS)
     print(f"{summary['cases']} cases in {seconds:.0f} s (seed {args.seed}, timeout {args.timeout:g} s)\n")
     print("| command | cases | " + " | ".join(kinds) + " |")
     print("|---|---|" + "---|" * len(kinds))
@@ -54,7 +54,8 @@ def main() -> None:
     bad = [o for o in outcomes if o.kind not in (fuzz.OK, fuzz.CLEAN_ERROR)]
     print(
         f"\ntracebacks {summary[fuzz.TRACEBACK]}, hangs {summary[fuzz.HANG]}, "
-        f"messy failures {summary[fuzz.BAD_FAILURE]}; slowest case {summary['slowest_s']:.1f} s"
+        f"messy failures {summary[fuzz.BAD_FAILURE]}, batch runs that lost or repeated a pair "
+        f"{summary[fuzz.DATA_LOSS]}; slowest case {summary['slowest_s']:.1f} s"
     )
     for outcome in bad[:20]:
         print(f"  {outcome.kind} {outcome.case.mutation} exit={outcome.exit_code}: {outcome.stderr[:200]!r}")
