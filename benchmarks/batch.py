@@ -31,6 +31,7 @@ from pathlib import Path
 from epipolar.batch import CameraSet, Pair, read_rows, run_batch
 from epipolar.bench.datasets import kitti_images
 from epipolar.camera import Camera
+from epipolar.config import AnalyzeOptions
 
 DEFAULT_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 DOCS = Path(__file__).resolve().parents[1] / "docs" / "benchmarks.md"
@@ -77,6 +78,12 @@ def measure(executor: str, workers: int, folder: Path, pairs: list[Pair], camera
     }
 
 
+def _defaults() -> str:
+    o = AnalyzeOptions()
+    side = "full resolution" if o.max_image_side is None else f"at {o.max_image_side} px"
+    return f"{o.features.upper()} {o.max_features} {side}, backend {o.backend}"
+
+
 def table(runs: list[dict], load_before, load_after, max_gap: int, repeat: int) -> str:
     best: dict[tuple[str, int], dict] = {}
     for run in runs:  # with --repeat, keep each configuration's fastest run
@@ -86,7 +93,7 @@ def table(runs: list[dict], load_before, load_after, max_gap: int, repeat: int) 
     label = {"dask": "Dask LocalCluster (processes)", "processes": "ProcessPoolExecutor (spawn)"}
     lines = [
         f"Run of {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, best of {repeat} per configuration: "
-        f"KITTI sequence 1, {runs[0]['pairs']} pairs (gap <= {max_gap}), ORB 4000 full resolution, PoseLib; "
+        f"KITTI sequence 1, {runs[0]['pairs']} pairs (gap <= {max_gap}), analyze's defaults ({_defaults()}); "
         f"load average before {load_before[0]:.2f} / {load_before[1]:.2f} (1 / 5 min), "
         f"after {load_after[0]:.2f} / {load_after[1]:.2f}, {os.cpu_count()} cores.",
         "",
@@ -118,7 +125,13 @@ same two task functions, with 1 and 2 workers; each run starts from an empty fea
 file (so it includes the 51 detections). Targets: 2 workers >= 1.7x the pairs/s of 1 worker, Dask
 within 10 % of the pool, one detection per image, peak memory per worker < 500 MB. Scaling needs an
 otherwise idle machine: "busy cores" (task CPU time over wall time) shows how much of the cores the
-workers got. Rerun with `.venv/bin/python benchmarks/batch.py --update-docs`."""
+workers got. Rerun with `.venv/bin/python benchmarks/batch.py --update-docs`.
+
+With analyze's defaults (SIFT 2000 at 512 px) a pair costs ~45 ms of CPU once its features are cached,
+so the cost of a task counts: one Dask task per pair gave 1.59x with 2 workers and 0.71 of the pool
+(the driver, which hosts the scheduler, spent 9 ms of CPU per pair on the same 2 cores). Dask's pair
+tasks now carry up to 4 pairs (`batch.tasks.pairs_task`; a partial chunk goes out whenever a worker
+would idle), which brought the driver to ~4 ms per pair. The pool runs one pair per task."""
 
 
 def update_docs(text: str) -> None:

@@ -33,6 +33,7 @@ from epipolar.batch.tasks import (
     error_record,
     error_row,
     pair_task,
+    pairs_task,
     pin_threads,
 )
 from epipolar.config import AnalyzeOptions
@@ -206,6 +207,10 @@ class _Job:
     def window(self, workers: int) -> int:
         return self.max_in_flight or 4 * max(1, workers) + 8
 
+    def chunk_size(self, pairs: int, workers: int) -> int:
+        """Pairs per Dask task: up to 4, fewer for short lists so every worker gets work."""
+        return max(1, min(4, pairs // (4 * max(1, workers))))
+
     def detect_args(self, name: str) -> tuple:
         return (name, str(self.root / name), self.settings, self.cache)
 
@@ -292,7 +297,8 @@ def _run_dask(job: _Job, todo: list[Pair], workers, scheduler, stats: BatchStats
 
     with dask_client(workers, scheduler) if given is None else _given(given) as client:
         started, cpu_started = time.perf_counter(), time.process_time()
-        window = job.window(len(client.scheduler_info(n_workers=-1)["workers"]))
+        workers_known = max(1, len(client.scheduler_info(n_workers=-1)["workers"]))
+        window = job.window(workers_known)
         token = uuid.uuid4().hex[:12]
         numbers = itertools.count()  # task keys must never repeat within a client
         detected: dict[str, dict[str, Any]] = {}  # image name -> detection result
@@ -305,10 +311,25 @@ def _run_dask(job: _Job, todo: list[Pair], workers, scheduler, stats: BatchStats
             task_of[future.key] = (kind, item)
             running.add(future)
 
+        # Pairs whose features are back go out in chunks of a few (``pairs_task``): one task per
+        # ~50 ms pair cost the driver as much CPU as the workers saved. A partial chunk goes out
+        # whenever a worker would otherwise idle, so chunking never delays the start.
+        chunk = job.chunk_size(len(todo), workers_known)
+        buffered: list[Pair] = []
+        chunks_running = [0]
+
+        def flush() -> None:
+            while buffered and (len(buffered) >= chunk or chunks_running[0] < workers_known):
+                group = buffered[:chunk]
+                del buffered[:chunk]
+                arguments = [job.pair_args(p, detected[p.name1], detected[p.name2]) for p in group]
+                submit("pairs", group, pairs_task, arguments)
+                chunks_running[0] += 1
+
         def ready(pair: Pair) -> None:
             if pair.name1 in detected and pair.name2 in detected:
-                args = job.pair_args(pair, detected[pair.name1], detected[pair.name2])
-                submit("pair", pair, pair_task, *args)
+                buffered.append(pair)
+                flush()
 
         def admit(pair: Pair) -> None:
             for name in dict.fromkeys((pair.name1, pair.name2)):
@@ -331,17 +352,21 @@ def _run_dask(job: _Job, todo: list[Pair], workers, scheduler, stats: BatchStats
                 for pair in waiting.pop(item):
                     ready(pair)
                 continue
+            chunks_running[0] -= 1
             try:
-                row, worker = future.result()
+                results = future.result()
             except Exception as exc:  # a worker died (KilledWorker) or the task could not run
-                row, worker = error_row(item.name1, item.name2, error_record(exc)), None
+                results = [(error_row(p.name1, p.name2, error_record(exc)), None) for p in item]
             future.release()
-            following = next(queue, None)
-            if following is not None:
-                admit(following)
+            for _ in item:
+                following = next(queue, None)
+                if following is not None:
+                    admit(following)
+            flush()
             stats.seconds = time.perf_counter() - started
             stats.driver_cpu_seconds = time.process_time() - cpu_started
-            yield row, worker, []
+            for row, worker in results:
+                yield row, worker, []
 
 
 def _run_processes(job: _Job, todo: list[Pair], workers, stats: BatchStats) -> Iterator[_Event]:

@@ -141,3 +141,9 @@ def pair_task(
         return row, worker_stats(cpu)
     except Exception as exc:  # the row records the failure; the batch goes on
         return error_row(name1, name2, error_record(exc), time.perf_counter() - tic), worker_stats(cpu)
+
+
+def pairs_task(arguments: list[tuple]) -> list[tuple[dict[str, Any], dict[str, Any]]]:
+    """``pair_task`` over a few pairs in one task: Dask's per-task cost (scheduling, the driver's
+    bookkeeping, a round trip) is then paid once for several ~50 ms pairs. Never raises."""
+    return [pair_task(*args) for args in arguments]
