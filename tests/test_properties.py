@@ -225,3 +225,73 @@ def test_random_finite_matrices_never_crash_the_distances(values):
             assert d.shape == (16,)
             assert np.all(np.isfinite(d) | np.isinf(d))
             assert np.all(d[np.isfinite(d)] >= 0)
+
+
+# ---- the estimators ------------------------------------------------------------------------------------
+
+ESTIMATOR_SETTINGS = settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+
+@ESTIMATOR_SETTINGS
+@given(seed=scene_seeds, rotation=st.floats(3.0, 20.0), order_seed=st.integers(0, 2**32 - 1))
+def test_estimated_pose_does_not_depend_on_the_point_order(seed, rotation, order_seed):
+    import epipolar
+
+    scene = _scene(seed, rotation, outlier_ratio=0.2)
+    order = np.random.default_rng(order_seed).permutation(len(scene.pts1))
+    first = epipolar.estimate_pose(scene.pts1, scene.pts2, scene.K1, scene.K2)
+    second = epipolar.estimate_pose(scene.pts1[order], scene.pts2[order], scene.K1, scene.K2)
+    for result in (first, second):
+        assert result.ok
+        assert gpose.pose_error_deg(result.R, result.t, scene.R, scene.t) < 1e-3
+    np.testing.assert_array_equal(second.inliers, first.inliers[order])
+    np.testing.assert_array_equal(first.inliers, scene.is_inlier)
+
+
+@ESTIMATOR_SETTINGS
+@given(seed=scene_seeds, rotation=st.floats(3.0, 20.0))
+def test_estimated_F_of_the_swapped_images_is_the_transpose(seed, rotation):
+    import epipolar
+
+    scene = _scene(seed, rotation, outlier_ratio=0.2)
+    forward = epipolar.estimate_fundamental(scene.pts1, scene.pts2)
+    backward = epipolar.estimate_fundamental(scene.pts2, scene.pts1)
+    assert forward.ok and backward.ok
+    assert _same_up_to_scale(backward.F, forward.F.T, atol=1e-5)
+    np.testing.assert_array_equal(backward.inliers, forward.inliers)
+
+
+@settings(max_examples=60, deadline=None)
+@given(bad=_hostile_points(), which=st.sampled_from([0, 1]))
+def test_hostile_points_to_the_estimators_raise_input_error_only(bad, which):
+    import epipolar
+
+    good = np.random.default_rng(0).uniform(0, 500, size=(12, 2))
+    pts = [good, good + 1.0]
+    pts[which] = bad
+    K = np.array([[500.0, 0, 250], [0, 500, 250], [0, 0, 1]])
+    with pytest.raises(InputError):
+        epipolar.estimate_pose(pts[0], pts[1], K, K)
+    with pytest.raises(InputError):
+        epipolar.estimate_fundamental(pts[0], pts[1])
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    K=st.one_of(
+        st.builds(
+            lambda f: np.array([[f, 0, 250], [0, 500, 250], [0, 0, 1.0]]), st.sampled_from([0.0, -500.0])
+        ),
+        st.just(np.zeros((3, 3))),
+        st.just(np.full((3, 3), np.nan)),
+        hnp.arrays(np.float64, st.sampled_from([(2, 2), (3,), (4, 4)]), elements=finite),
+    )
+)
+def test_bad_intrinsics_raise_input_error_naming_K(K):
+    import epipolar
+
+    scene = make_scene(3, n_points=30)
+    with pytest.raises(InputError, match="K1"):
+        epipolar.estimate_pose(scene.pts1, scene.pts2, K, scene.K2)
+    with pytest.raises(InputError, match="K2"):
+        epipolar.estimate_pose(scene.pts1, scene.pts2, scene.K1, K)

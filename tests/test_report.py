@@ -137,6 +137,21 @@ def test_names_are_escaped(analyzed):
     assert len(re.findall(r"<script", html)) == 2  # the data block and the one script
 
 
+def test_every_user_string_is_escaped_camera_names_and_notes_included(rendered_pair):
+    """Camera names come from calibration files (ROS ``camera_name``): they reach the page escaped."""
+    evil = '<img src=x onerror="window.pwned=1"></script><script>window.pwned=2</script>'
+    camera = epipolar.Camera(rendered_pair.K, name=evil)
+    result = epipolar.analyze(rendered_pair.image1, rendered_pair.image2, camera)
+    html = build_report(
+        result, rendered_pair.image1, rendered_pair.image2, names=(evil, evil), title=evil, stereo_note=evil,
+        rectified=(rendered_pair.image1, rendered_pair.image1), disparity=np.zeros((8, 8), np.float32),
+    )  # fmt: skip
+    assert "<img src=x" not in html and "window.pwned=2</script>" not in html
+    assert len(re.findall(r"<script", html)) == 2  # the data block and the one script
+    data = re.search(r'<script type="application/json" id="epipolar-data">(.*?)</script>', html, re.S)
+    assert "</script" not in data.group(1).lower()  # tojson escapes "<" inside the data block
+
+
 def test_stereo_section_when_given(analyzed, motorcycle):
     result, pair = analyzed
     html = build_report(
