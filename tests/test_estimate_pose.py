@@ -290,3 +290,16 @@ def test_minimal_point_counts_are_accepted(backend):
     assert pose.ok and pose.num_inliers == 5
     f = estimate_fundamental(scene.pts1, scene.pts2, backend=backend)
     assert f.ok and f.num_inliers == 7
+
+
+def test_a_viewpoint_change_no_descriptor_survives_is_a_warning():
+    # Camera 2 looks at the points from the side (~90 deg): matches like these are wrong in practice.
+    rng = np.random.default_rng(14)
+    X = np.array([0.0, 0.0, 2.0]) + rng.uniform(-0.5, 0.5, (200, 3))
+    R = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
+    C = np.array([2.0, 0.0, 2.0])
+    K = np.array([[800.0, 0, 512], [0, 800.0, 384], [0, 0, 1]])
+    x1, x2 = X @ K.T, (X - C) @ R.T @ K.T
+    result = estimate_pose(x1[:, :2] / x1[:, 2:], x2[:, :2] / x2[:, 2:], K, K)
+    assert result.ok
+    assert any("viewpoint change" in w for w in result.warnings)

@@ -246,6 +246,14 @@ def _warnings(fit: ModelFit, pose: Pose | None) -> tuple[str, ...]:
         share = pose.num_in_front / len(pose.in_front)
         if share < limits.min_in_front_share:
             out.append(f"inliers in front of both cameras: {share:.2f} < {limits.min_in_front_share:.2f}")
+        in_front = pose.angles_deg[pose.in_front]
+        median = float(np.median(in_front)) if in_front.size else None
+        if median is not None and median > limits.max_median_triangulation_angle_deg:
+            out.append(
+                f"median triangulation angle {median:.1f} deg > "
+                f"{limits.max_median_triangulation_angle_deg:g}: a viewpoint change no descriptor "
+                "survives, so the inliers are likely wrong matches"
+            )
         angle = parallax_deg(pose)
         if angle is not None and angle < limits.min_parallax_deg:
             out.append(
