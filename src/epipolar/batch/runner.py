@@ -2,8 +2,8 @@
 
 Scheduling: each distinct image gets one detection task, submitted when the first pair that needs it
 is admitted; a pair is submitted (in a group of up to 4) as soon as the driver has both its images'
-detection results (small records: the features themselves go through the shared cache). So an image is detected
-exactly once whatever the number of workers, and pairs start while other images are still being
+detection results (small records: the features themselves go through the shared cache). So an image
+is detected exactly once whatever the number of workers, and pairs start while other images are still being
 detected. At most a few pairs per worker are admitted at a time, so a million-pair list does not sit
 in the scheduler at once, and results are taken as they complete (``distributed.as_completed``) by
 the driver, the only writer of the results file.
