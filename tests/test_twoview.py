@@ -160,11 +160,11 @@ def test_one_pixel_thin_images_are_insufficient_not_a_crash():
 def test_downscaling_maps_each_axis_with_its_own_factor():
     # 3072x2048 at 1024 px is 1024x683: sy = 683/2048, not 1/3. A blob at a known spot must come back
     # at that spot in input pixels (within the blob detector's own precision).
-    from epipolar.twoview import _working_gray
+    from epipolar.twoview import working_gray
 
     image = np.zeros((2048, 3072), np.uint8)
     cv2.circle(image, (1536, 2000), 12, 255, -1)
-    gray, (sx, sy) = _working_gray(image, 1024)
+    gray, (sx, sy) = working_gray(image, 1024)
     assert gray.shape == (683, 1024) and sy == 683 / 2048 and sx == 1024 / 3072
     moments = cv2.moments(gray)
     y_back = (moments["m01"] / moments["m00"] + 0.5) / sy - 0.5

@@ -164,7 +164,7 @@ def _detect_and_match(img1, img2, opts: AnalyzeOptions, timings: dict[str, float
     tic = time.perf_counter()
     features = []
     for image in (img1, img2):
-        gray, scale = _working_gray(image, opts.max_image_side)
+        gray, scale = working_gray(image, opts.max_image_side)
         features.append(detect(gray, opts.features, opts.max_features, scale=scale))
     timings["detection"] = time.perf_counter() - tic
     tic = time.perf_counter()
@@ -173,7 +173,7 @@ def _detect_and_match(img1, img2, opts: AnalyzeOptions, timings: dict[str, float
     return found
 
 
-def _working_gray(image: np.ndarray, max_side: int | None) -> tuple[np.ndarray, tuple[float, float]]:
+def working_gray(image: np.ndarray, max_side: int | None) -> tuple[np.ndarray, tuple[float, float]]:
     """Grayscale once, downscaled (INTER_AREA) so the longer side is at most ``max_side``.
 
     Returns the image and its per-axis scale ``(sx, sy)``: rounding each side on its own makes them

@@ -115,10 +115,10 @@ class FeatureCache:
         cached = self.load(digest)
         if cached is not None:
             return digest, cached[1], False
-        from epipolar.twoview import _working_gray  # the exact working image analyze() detects on
+        from epipolar.twoview import working_gray  # the exact working image analyze() detects on
 
         image = load_image(path, "image")
-        gray, scale = _working_gray(image, self.settings.max_image_side)
+        gray, scale = working_gray(image, self.settings.max_image_side)
         features = detect(gray, self.settings.detector, self.settings.max_features, scale=scale)
         size = image_size(image)
         self.store(digest, features, size)
