@@ -477,3 +477,23 @@ def test_summary_counts_verdicts_errors_and_slowest_pairs():
     assert [s["pair"] for s in summary["slowest"]] == ["a c", "b c", "a b"]
     assert summary["errors"] == [{"pair": "c d", "type": "ImageError", "message": "bad"}]
     assert summary["run"]["pairs_per_second"] == 2.0
+
+
+def test_max_pixels_reaches_the_workers(tmp_path):
+    """--max-pixels on the driver holds on the Dask workers: an image over it becomes an error row."""
+    import cv2
+    import numpy as np
+    from typer.testing import CliRunner
+
+    from epipolar.cli import app
+
+    rng = np.random.default_rng(5)
+    image = cv2.GaussianBlur(rng.integers(0, 256, (120, 160), dtype=np.uint8), (3, 3), 0)
+    cv2.imwrite(str(tmp_path / "a.png"), image)
+    cv2.imwrite(str(tmp_path / "b.png"), np.roll(image, 3, axis=1))
+    (tmp_path / "pairs.txt").write_text("a.png b.png\n")
+    out = tmp_path / "rows.jsonl"
+    args = ["batch", str(tmp_path / "pairs.txt"), "--images", str(tmp_path), "-o", str(out)]
+    result = CliRunner().invoke(app, [*args, "--workers", "1", "--max-pixels", "1000", "-q"])
+    rows = [json.loads(line) for line in out.read_text().splitlines()]
+    assert len(rows) == 1 and "max_pixels=1000" in rows[0]["error"]["message"], result.output

@@ -38,6 +38,7 @@ from epipolar.batch.tasks import (
 )
 from epipolar.config import AnalyzeOptions
 from epipolar.errors import InputError
+from epipolar.io.images import DEFAULT_MAX_PIXELS, current_pixel_limit
 
 EXECUTORS = ("dask", "processes")
 #: Dask configuration of the embedded cluster (scheduler in this process, workers started by nannies,
@@ -120,6 +121,7 @@ def run_batch(
     retry_errors: bool = False,
     client: Any = None,
     max_in_flight: int | None = None,
+    max_pixels: int | None = None,
     on_start: Callable[[int], None] | None = None,
     on_row: Callable[[dict[str, Any]], None] | None = None,
 ) -> BatchStats:
@@ -138,6 +140,7 @@ def run_batch(
         retry_errors: drop error rows from the results file and run those pairs again.
         client: an open ``distributed.Client`` to run on (reused across calls; Dask only).
         max_in_flight: pairs submitted at a time (default: 4 per worker + 8).
+        max_pixels: refuse images over this many pixels (default: the enclosing ``pixel_limit``).
         on_start: called with the number of pairs to run, before the first one.
         on_row: called with each row once it is durably written.
     """
@@ -171,7 +174,8 @@ def run_batch(
             on_start(len(todo))
         if not todo:
             return stats
-        job = _Job(root, cameras, options, settings, str(cache), max_in_flight)
+        limit = current_pixel_limit() if max_pixels is None else int(max_pixels)
+        job = _Job(root, cameras, options, settings, str(cache), max_in_flight, limit)
         if executor == "dask":
             events = _run_dask(job, todo, workers, scheduler, stats, client)
         else:
@@ -203,6 +207,7 @@ class _Job:
     settings: FeatureSettings
     cache: str
     max_in_flight: int | None = None
+    max_pixels: int = DEFAULT_MAX_PIXELS
 
     def window(self, workers: int) -> int:
         return self.max_in_flight or 4 * max(1, workers) + 8
@@ -212,7 +217,7 @@ class _Job:
         return max(1, min(4, pairs // (4 * max(1, workers))))
 
     def detect_args(self, name: str) -> tuple:
-        return (name, str(self.root / name), self.settings, self.cache)
+        return (name, str(self.root / name), self.settings, self.cache, self.max_pixels)
 
     def pair_args(self, pair: Pair, detected1: Any, detected2: Any) -> tuple:
         return (
@@ -226,6 +231,7 @@ class _Job:
             self.cameras.camera_of(pair.name2),
             self.options,
             self.cache,
+            self.max_pixels,
         )
 
 

@@ -18,6 +18,7 @@ from typing import Any
 from epipolar.batch.cache import FeatureCache, FeatureSettings
 from epipolar.camera import Camera
 from epipolar.config import AnalyzeOptions
+from epipolar.io.images import DEFAULT_MAX_PIXELS, pixel_limit
 
 #: Environment that keeps one worker process on one core: OpenMP / BLAS pools of one thread.
 SINGLE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
@@ -63,13 +64,16 @@ def error_record(exc: BaseException) -> dict[str, str]:
     return record
 
 
-def detect_task(name: str, path: str, settings: FeatureSettings, cache_root: str) -> dict[str, Any]:
+def detect_task(
+    name: str, path: str, settings: FeatureSettings, cache_root: str, max_pixels: int = DEFAULT_MAX_PIXELS
+) -> dict[str, Any]:
     """Cache one image's features. Returns ``{name, digest, size, computed, seconds, error, worker}``."""
     pin_threads()
     tic, cpu = time.perf_counter(), time.process_time()
     out: dict[str, Any] = {"name": name, "digest": None, "size": None, "computed": False, "error": None}
     try:
-        digest, size, computed = FeatureCache(cache_root, settings).features_of(path)
+        with pixel_limit(max_pixels):  # the driver's --max-pixels, on whichever machine runs this
+            digest, size, computed = FeatureCache(cache_root, settings).features_of(path)
         out.update(digest=digest, size=list(size), computed=computed)
     except Exception as exc:  # one bad image must not stop the batch: its pairs get error rows
         out["error"] = error_record(exc)
@@ -100,8 +104,27 @@ def pair_task(
     camera2: Camera | None,
     options: AnalyzeOptions,
     cache_root: str,
+    max_pixels: int = DEFAULT_MAX_PIXELS,
 ) -> tuple[dict[str, Any], dict[str, Any]]:
     """Analyze one pair from cached features. Returns ``(row, worker stats)``; never raises."""
+    with pixel_limit(max_pixels):
+        return _pair_task(
+            name1, name2, path1, path2, detected1, detected2, camera1, camera2, options, cache_root
+        )
+
+
+def _pair_task(
+    name1: str,
+    name2: str,
+    path1: str,
+    path2: str,
+    detected1: dict[str, Any],
+    detected2: dict[str, Any],
+    camera1: Camera | None,
+    camera2: Camera | None,
+    options: AnalyzeOptions,
+    cache_root: str,
+) -> tuple[dict[str, Any], dict[str, Any]]:
     from epipolar.features import match
     from epipolar.twoview import analyze
 

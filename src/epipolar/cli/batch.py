@@ -29,6 +29,7 @@ from epipolar.cli.common import (
     FeaturesOption,
     KOption,
     MaxFeaturesOption,
+    MaxPixelsOption,
     MaxSideOption,
     PresetOption,
     RatioOption,
@@ -206,6 +207,7 @@ def batch(
     backend: BackendOption = None,
     preset: PresetOption = None,
     seed: SeedOption = None,
+    max_pixels: MaxPixelsOption = 100_000_000,
     quiet: QuietOption = False,
 ) -> None:
     """Analyze every pair of a list on a Dask cluster; resumable, one JSON line per pair.
@@ -289,6 +291,7 @@ def sequence(
     backend: BackendOption = None,
     preset: PresetOption = None,
     seed: SeedOption = None,
+    max_pixels: MaxPixelsOption = 100_000_000,
     quiet: QuietOption = False,
 ) -> None:
     """Pick VO / SLAM initialization pairs: for each reference frame, the first later frame whose

@@ -80,6 +80,11 @@ def pixel_limit(max_pixels: int) -> Iterator[None]:
         _PIXEL_LIMIT.reset(token)
 
 
+def current_pixel_limit() -> int:
+    """The limit ``load_image`` applies now (``pixel_limit``'s, else ``DEFAULT_MAX_PIXELS``)."""
+    return _PIXEL_LIMIT.get()
+
+
 def load_image(
     source: str | os.PathLike[str] | np.ndarray,
     name: str = "image",
