@@ -497,3 +497,57 @@ def test_max_pixels_reaches_the_workers(tmp_path):
     result = CliRunner().invoke(app, [*args, "--workers", "1", "--max-pixels", "1000", "-q"])
     rows = [json.loads(line) for line in out.read_text().splitlines()]
     assert len(rows) == 1 and "max_pixels=1000" in rows[0]["error"]["message"], result.output
+
+
+def _cli(*args):
+    from typer.testing import CliRunner
+
+    from epipolar.cli import app
+
+    return CliRunner().invoke(app, [str(a) for a in args])
+
+
+def test_resume_refuses_rows_made_with_other_options_or_cameras(tmp_path, image_folder):
+    folder = image_folder[0] if isinstance(image_folder, tuple) else image_folder
+    (tmp_path / "pairs.txt").write_text("v0.png v1.png\n")
+    base = [
+        "batch",
+        tmp_path / "pairs.txt",
+        "--images",
+        folder,
+        "-o",
+        tmp_path / "rows.jsonl",
+        "--workers",
+        1,
+    ]
+    assert _cli(*base, "-q").exit_code == 0
+    for changed in (("--K", "500,500,199.5,149.5"), ("--features", "orb")):
+        refused = _cli(*base, *changed, "-q")
+        assert refused.exit_code == 2 and "other options or cameras" in refused.output
+    assert _cli(*base, "-q").exit_code == 0  # the same settings resume (nothing to do)
+    assert len((tmp_path / "rows.jsonl").read_text().splitlines()) == 1
+
+
+def test_one_camera_for_images_of_different_sizes_is_an_error_row(tmp_path, image_folder):
+    folder = image_folder[0]
+    big = cv2.resize(cv2.imread(str(folder / "v1.png")), (600, 450))
+    images = tmp_path / "images"
+    images.mkdir()
+    cv2.imwrite(str(images / "big.png"), big)
+    cv2.imwrite(str(images / "v0.png"), cv2.imread(str(folder / "v0.png")))
+    (tmp_path / "pairs.txt").write_text("v0.png big.png\n")
+    out = tmp_path / "rows.jsonl"
+    _cli("batch", tmp_path / "pairs.txt", "--images", images, "-o", out, "--K", "500,500,199.5,149.5",
+         "--workers", 1, "-q")  # fmt: skip
+    row = json.loads(out.read_text())
+    assert row["status"] == "error" and "only one camera was given" in row["error"]["message"]
+
+
+@pytest.mark.parametrize("address", ["notaurl", "tcp://127.0.0.1", "", "http://host:1"])
+def test_a_malformed_scheduler_address_is_refused_before_anything_is_written(tmp_path, address):
+    (tmp_path / "pairs.txt").write_text("a.png b.png\n")
+    (tmp_path / "a.png").write_bytes(b"")
+    result = _cli("batch", tmp_path / "pairs.txt", "--images", tmp_path, "-o", tmp_path / "rows.jsonl",
+                  "--scheduler", address)  # fmt: skip
+    assert result.exit_code == 2 and "--scheduler" in result.output
+    assert not (tmp_path / "rows.jsonl").exists()

@@ -162,3 +162,15 @@ def test_unwritable_json_path_is_refused_before_any_work(pair_files, tmp_path):
     for target, needle in ((tmp_path / "no" / "x.json", "folder does not exist"), (tmp_path, "directory")):
         proc = run("analyze", folder / "a.png", folder / "b.png", "--K", K, "--json", target)
         assert proc.returncode == 2 and needle in proc.stderr and "internal" not in proc.stderr
+
+
+def test_seed_out_of_range_output_file_and_report_to_stdout_are_refused(pair_files, tmp_path):
+    folder, K = pair_files
+    a, b = folder / "a.png", folder / "b.png"
+    proc = run("analyze", a, b, "--seed", 2**31, "-q")
+    assert proc.returncode == 2 and "--seed: expected an integer in [0, 2147483647]" in proc.stderr
+    proc = run("analyze", a, b, "--report", "-", "-q")
+    assert proc.returncode == 2 and "--report" in proc.stderr and not (Path.cwd() / "-").exists()
+    (tmp_path / "file").write_text("")
+    proc = run("demo", "--output", tmp_path / "file")
+    assert proc.returncode == 2 and "expected a folder, got a file" in proc.stderr

@@ -24,12 +24,18 @@ def _choice(name: str, value: Any, registry: dict) -> None:
         raise OptionError(f"{name}: expected one of {', '.join(sorted(registry))}, got {value!r}")
 
 
-def _integer(record: Any, name: str, minimum: int) -> None:
+def _integer(record: Any, name: str, minimum: int, maximum: int | None = None) -> None:
     """Check an integer field (numpy integers welcome, bool not) and store it as a plain int."""
     value = getattr(record, name)
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral) or value < minimum:
-        raise OptionError(f"{name}: expected an integer >= {minimum}, got {value!r}")
+    bad = isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral)
+    if bad or value < minimum or (maximum is not None and value > maximum):
+        expected = f">= {minimum}" if maximum is None else f"in [{minimum}, {maximum}]"
+        raise OptionError(f"{name}: expected an integer {expected}, got {value!r}")
     object.__setattr__(record, name, int(value))
+
+
+#: Largest seed: OpenCV's RNG and PoseLib take a 32-bit C int.
+MAX_SEED = 2**31 - 1
 
 
 def _real(
@@ -223,7 +229,7 @@ class AnalyzeOptions:
         _choice("backend", self.backend, BACKENDS)
         _integer(self, "max_features", minimum=8)
         _integer(self, "max_iterations", minimum=1)
-        _integer(self, "seed", minimum=0)
+        _integer(self, "seed", minimum=0, maximum=MAX_SEED)
         if self.max_image_side is not None:
             _integer(self, "max_image_side", minimum=64)
         if self.top_k is not None:

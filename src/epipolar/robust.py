@@ -19,7 +19,7 @@ import numpy as np
 
 from epipolar.backends import RansacSettings
 from epipolar.camera import Camera, as_camera
-from epipolar.config import DiagnosisOptions
+from epipolar.config import MAX_SEED, DiagnosisOptions
 from epipolar.diagnose.metrics import parallax_deg
 from epipolar.errors import InputError
 from epipolar.estimate import MIN_POINTS, failed_fit, fit_essential, fit_fundamental, get_backend
@@ -270,6 +270,6 @@ def _camera(value: Any, name: str) -> Camera:
 
 
 def _seed(seed: Any) -> int:
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise InputError(f"seed: expected an integer >= 0, got {seed!r}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed <= MAX_SEED:
+        raise InputError(f"seed: expected an integer in [0, {MAX_SEED}], got {seed!r}")
     return int(seed)

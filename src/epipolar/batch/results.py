@@ -40,6 +40,8 @@ class ResultsLog:
         self.path = Path(path)
         self.retry_errors = retry_errors
         self.status: dict[str, str] = {}
+        #: The ``settings`` fingerprint of each row present when the log was opened (None: unknown).
+        self.settings: dict[str, str | None] = {}
         self.truncated = 0
         self._handle = None
 
@@ -80,8 +82,9 @@ class ResultsLog:
             offset += len(line)
             if not line.strip():
                 continue
-            key, status = _key_and_status(line, self.path, number)
+            key, status, settings = _key_status_settings(line, self.path, number)
             self.status[key] = status
+            self.settings[key] = settings
             errors += status == "error"
         if self.retry_errors and errors:
             self._rewrite()
@@ -93,7 +96,7 @@ class ResultsLog:
         with os.fdopen(fd, "wb") as out:
             self._handle.seek(0)
             for number, line in enumerate(self._handle, start=1):
-                if line.strip() and _key_and_status(line, self.path, number)[1] != "error":
+                if line.strip() and _key_status_settings(line, self.path, number)[1] != "error":
                     out.write(line)
             out.flush()
             os.fsync(out.fileno())
@@ -117,10 +120,10 @@ class ResultsLog:
         self.status[key] = row.get("status", "ok")
 
 
-def _key_and_status(line: bytes, path: Path, number: int) -> tuple[str, str]:
+def _key_status_settings(line: bytes, path: Path, number: int) -> tuple[str, str, str | None]:
     try:
         row = json.loads(line)
-        return row["pair"], row.get("status", "ok")
+        return row["pair"], row.get("status", "ok"), row.get("settings")
     except (ValueError, KeyError, TypeError, AttributeError):
         raise InputError(
             f"--output: {path}:{number} is not a results row; move the file away or pass another --output"

@@ -11,7 +11,9 @@ the driver, the only writer of the results file.
 
 from __future__ import annotations
 
+import hashlib
 import itertools
+import json
 import logging
 import os
 import time
@@ -150,6 +152,8 @@ def run_batch(
         raise InputError(f"--workers: expected an integer >= 1, got {workers}")
     if scheduler is not None and executor != "dask":
         raise InputError("scheduler: only the dask executor connects to a scheduler")
+    if scheduler is not None:
+        _check_scheduler_address(scheduler)
     options = options or AnalyzeOptions()
     cameras = cameras or CameraSet()
     root = Path(images_root).resolve()  # workers on other machines do not share our working folder
@@ -165,8 +169,10 @@ def run_batch(
     cameras.check_covers(unique_images(pairs))
     settings = FeatureSettings.from_options(options)
     stats = BatchStats(total=len(pairs))
+    fingerprint = settings_fingerprint(options, cameras)
     with ResultsLog(results_path, retry_errors=retry_errors) as log:
         stats.truncated = log.truncated
+        _refuse_other_settings(log, pairs, fingerprint, results_path)
         todo = [pair for pair in pairs if not log.done(pair.key)]
         stats.skipped = len(pairs) - len(todo)
         stats.images = len(unique_images(todo))
@@ -191,6 +197,7 @@ def run_batch(
                     stats.cache_hits += int(not detected["computed"])
             if row is None:
                 continue
+            row["settings"] = fingerprint
             log.append(row)
             stats.ran += 1
             stats.errors += row["status"] == "error"
@@ -261,6 +268,52 @@ def _single_thread_env() -> Iterator[None]:
                 os.environ.pop(name, None)
 
 
+def settings_fingerprint(options: AnalyzeOptions, cameras: CameraSet) -> str:
+    """16 hex digits naming the analysis options and cameras a row was made with.
+
+    Resuming skips the pairs already in the results file; a row made with other options or
+    cameras would then be silently stale, so every row carries this and a mismatch is refused.
+    """
+
+    def camera(value: Any) -> Any:
+        return None if value is None else value.to_dict()
+
+    described = {
+        "options": options.to_dict(),
+        "default_camera": camera(cameras.default),
+        "cameras": {name: camera(c) for name, c in sorted(cameras.per_image.items())},
+    }
+    text = json.dumps(described, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
+
+
+def _refuse_other_settings(log: ResultsLog, pairs: list[Pair], fingerprint: str, path: Path) -> None:
+    stale = [p.key for p in pairs if log.done(p.key) and log.settings.get(p.key) not in (None, fingerprint)]
+    if stale:
+        more = f" and {len(stale) - 1} more" if len(stale) > 1 else ""
+        raise InputError(
+            f"results file {path} already holds rows made with other options or cameras (pair {stale[0]!r}"
+            f"{more}); resuming would mix them: use another --output, or delete it to start over"
+        )
+
+
+def _check_scheduler_address(address: str) -> None:
+    """Refuse what is not a Dask address (``tcp://host:port``, ``host:port``) before anything runs."""
+    from distributed.comm import parse_address
+    from distributed.comm.addressing import parse_host_port
+
+    try:
+        protocol, location = parse_address(address)
+        if protocol not in ("tcp", "tls", "inproc", "ucx", "ws", "wss"):
+            raise ValueError(f"unknown protocol {protocol!r}")
+        if protocol != "inproc":
+            parse_host_port(location)
+    except (ValueError, TypeError) as exc:
+        raise InputError(
+            f"--scheduler: expected an address like tcp://HOST:8786, got {address!r} ({exc})"
+        ) from None
+
+
 @contextmanager
 def dask_client(workers: int | None = None, scheduler: str | None = None):
     """A ``distributed.Client`` on ``scheduler``, or on an embedded LocalCluster of ``workers``
@@ -271,7 +324,7 @@ def dask_client(workers: int | None = None, scheduler: str | None = None):
     if scheduler is not None:
         try:
             client = Client(scheduler, timeout="20s")
-        except (OSError, TimeoutError) as exc:
+        except (OSError, TimeoutError, ValueError, TypeError) as exc:  # unreachable, or not an address
             raise InputError(f"--scheduler: cannot connect to {scheduler}: {exc}") from None
         with client:
             yield client

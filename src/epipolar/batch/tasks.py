@@ -155,7 +155,10 @@ def _pair_task(
             top_k=options.top_k,
         )
         matched = time.perf_counter()
-        result = analyze(path1, path2, camera1, camera2, matches=found, options=options)
+        # One camera for both images (--K, --camera, a '*' default): give it once, so that analyze
+        # refuses two images of different sizes exactly as `epipolar analyze` does.
+        shared = camera2 is camera1
+        result = analyze(path1, path2, camera1, None if shared else camera2, matches=found, options=options)
         row: dict[str, Any] = {"pair": f"{name1} {name2}", "image1": name1, "image2": name2, "status": "ok"}
         row.update(result.to_dict())
         row["timings"] = dict(

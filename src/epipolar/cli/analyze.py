@@ -78,7 +78,7 @@ def analyze(
     from epipolar.twoview import analyze as run
 
     check_writable(json_out, "--json")
-    check_writable(report, "--report")
+    check_writable(report, "--report", stdout_ok=False)
     check_figures_dir(figures)
     cam1, cam2 = load_cameras(camera, K, camera2, K2)
     overrides = {
@@ -123,7 +123,9 @@ def demo(
     ),
 ) -> None:
     """Analyze scikit-image's Motorcycle stereo pair and check the result against its known answer."""
+    from epipolar.cli.files import check_output_folder
     from epipolar.demo import run_demo
 
+    check_output_folder(output)
     ok = run_demo(output, Console())
     raise typer.Exit(EXIT_RELIABLE if ok else EXIT_GATE)

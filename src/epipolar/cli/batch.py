@@ -44,6 +44,7 @@ from epipolar.cli.common import (
     stderr,
     write_json,
 )
+from epipolar.cli.files import check_output_folder
 from epipolar.errors import InputError, OptionError
 
 
@@ -302,6 +303,7 @@ def sequence(
     from epipolar.batch.sequence import select_initial_pairs
 
     check_writable(json_out, "--json")
+    check_output_folder(work, "--work")
     if min_angle < 0:
         raise InputError(f"--min-angle: expected degrees >= 0, got {min_angle}")
     cam = load_cameras(camera, K, None, None)[0]

@@ -148,9 +148,13 @@ def as_cli_option_error(exc: OptionError) -> OptionError:
     return OptionError(f"{flag}:{rest}")
 
 
-def check_writable(destination: str | None, flag: str) -> None:
-    """Refuse an output path that cannot be written before doing any work."""
-    if destination is None or destination == "-":
+def check_writable(destination: str | None, flag: str, stdout_ok: bool = True) -> None:
+    """Refuse an output path that cannot be written before doing any work ('-' = stdout if allowed)."""
+    if destination is None:
+        return
+    if destination == "-":
+        if not stdout_ok:
+            raise InputError(f"{flag}: expected a file path ('-' means standard output only for --json)")
         return
     path = Path(destination)
     if path.is_dir():

@@ -69,7 +69,7 @@ def report(
     from epipolar.summary import print_summary
     from epipolar.twoview import analyze as run
 
-    check_writable(output, "--output")
+    check_writable(output, "--output", stdout_ok=False)
     check_figures_dir(figures)
     cam1, cam2 = load_cameras(camera, K, camera2, K2)
     overrides = {
