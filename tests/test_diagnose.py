@@ -420,3 +420,17 @@ def test_distortion_needs_a_significant_correlation():
     r = run(s.pts1, s.pts2, s.K1, s.K2).diagnosis.reason("distortion")
     n = run(s.pts1, s.pts2, s.K1, s.K2).diagnosis.metrics["num_inliers"]
     assert r.threshold == pytest.approx(max(0.3, 3.0 / np.sqrt(n - 1)))
+
+
+def test_an_uncertain_translation_with_real_parallax_is_not_called_panoramic():
+    """A planar-looking pair whose camera translated (parallax well above 1 deg) is not a pan."""
+    from epipolar.config import DiagnosisOptions
+    from epipolar.diagnose.scene import rotation_only
+
+    opts = DiagnosisOptions()
+    m = {"rotation_homography_deviation": 0.27, "parallax_deg": 13.1, "h_inlier_ratio": 0.9,
+         "translation_std_deg": 4.2}  # fmt: skip
+    assert rotation_only(m, opts).passed is True
+    assert rotation_only({**m, "parallax_deg": 0.3}, opts).passed is False
+    assert rotation_only({**m, "parallax_deg": None}, opts).passed is False  # nothing else to go on
+    assert rotation_only({**m, "rotation_homography_deviation": 0.01}, opts).passed is False

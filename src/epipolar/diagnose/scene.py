@@ -70,11 +70,13 @@ def rotation_only(m: dict, opts: DiagnosisOptions) -> Reason:
         why = "H keeps too few of the inliers" if not explains else "needs K and a homography"
         return Reason("rotation_only", dev, opts.max_rotation_homography_deviation, None, f"Skipped: {why}.")
     tstd = m.get("translation_std_deg")
-    # Rotation-only: H is K2 R K1^-1 itself, or the E pose has no parallax / no determined translation.
+    # Rotation-only: H is K2 R K1^-1 itself, or the E pose has no parallax. An undetermined translation
+    # counts only when the parallax is unknown: with the points' rays well apart (parallax above the
+    # bound) the camera did translate, and an uncertain t is a weak pose (pose_uncertainty), not a pan.
     rotation = (
         dev <= opts.max_rotation_homography_deviation
         or (parallax is not None and parallax < opts.min_parallax_deg)
-        or (tstd is not None and tstd > opts.max_translation_std_deg)
+        or (parallax is None and tstd is not None and tstd > opts.max_translation_std_deg)
     )
     text = (
         f"K2^-1 H K1 is {dev:.1%} from a rotation"
