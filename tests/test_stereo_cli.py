@@ -308,3 +308,12 @@ def test_depth_report_has_the_stereo_section(rectified_files, tmp_path):
     assert "left.png" in html  # the images are named by their files, not as arrays
     summary = json.loads((out / "summary.json").read_text())
     assert summary["timings"]["report_s"] > 0
+
+
+def test_identical_images_are_refused_by_rectify_and_depth(rectified_files, tmp_path):
+    folder, _ = rectified_files
+    same = invoke("rectify", folder / "left.png", folder / "left.png", "-o", tmp_path / "r")
+    assert same.exit_code == 2 and "no epipolar geometry" in same.output and not (tmp_path / "r").exists()
+    flat = invoke("depth", folder / "left.png", folder / "left.png", "--rectified",
+                  "--focal", 500, "--baseline", 0.1, "-o", tmp_path / "d")  # fmt: skip
+    assert flat.exit_code == 2 and "no disparity" in flat.output and not (tmp_path / "d").exists()

@@ -120,7 +120,7 @@ class DiagnosisOptions:
     #: First-order standard deviation of the translation direction above this (deg) is a warning.
     max_translation_std_deg: float = 1.0
     # --- calibration ---
-    #: E inliers / F inliers under this, less two binomial standard deviations for the F-inlier
+    #: E inliers / F inliers under this, less three binomial standard deviations for the F-inlier
     #: count: K does not fit (COLMAP's ``min_E_F_inlier_ratio = 0.95``).
     min_e_f_inlier_ratio: float = 0.95
     #: Focal length implied by F (Bougnoux) more than this share off K's.

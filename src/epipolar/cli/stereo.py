@@ -196,6 +196,30 @@ def rectify(
     raise typer.Exit(EXIT_GATE if reasons else EXIT_RELIABLE)
 
 
+#: No epipolar geometry at all: rectifying from F would warp by an arbitrary matrix (refused).
+_NO_EPIPOLAR_GEOMETRY = {"degenerate", "watermark", "panoramic", "no_overlap"}
+#: F is ill-conditioned (a dominant plane): the result is written, with a warning (exit 1).
+_ILL_POSED_F = {"planar", "planar_or_panoramic"}
+
+
+def _epipolar_geometry_warnings(image_left, image_right, camera1, camera2, matches) -> list[str]:
+    """Run the diagnosis on these matches: refuse a pair whose F means nothing (identical images, a
+    pure rotation), warn when a plane dominates. OpenCV would return homographies in any case."""
+    from epipolar.stereo.rectify import RectificationError
+    from epipolar.twoview import analyze
+
+    diagnosis = analyze(image_left, image_right, camera1, camera2, matches=matches).diagnosis
+    failed = next((r.message for r in diagnosis.failed if r.severity == "fail"), "")
+    if diagnosis.configuration in _NO_EPIPOLAR_GEOMETRY:
+        raise RectificationError(
+            f"the pair has no epipolar geometry to rectify with ({diagnosis.configuration}: {failed}) "
+            "- use a pair with a baseline, or --rig with the stereo calibration"
+        )
+    if diagnosis.configuration in _ILL_POSED_F:
+        return [f"F is ill-conditioned ({diagnosis.configuration}): {failed} Check the overlay's rows."]
+    return []
+
+
 def _rectify_from_f(image_left: np.ndarray, image_right: np.ndarray, camera1=None, camera2=None):
     from epipolar.estimate import fit_fundamental
     from epipolar.features import detect, match
@@ -209,6 +233,7 @@ def _rectify_from_f(image_left: np.ndarray, image_right: np.ndarray, camera1=Non
     # F of the undistorted pixels: rectify_uncalibrated undistorts images and points the same way.
     pts1 = camera1.undistort_pixels(matches.pts1) if camera1 is not None else matches.pts1
     pts2 = camera2.undistort_pixels(matches.pts2) if camera2 is not None else matches.pts2
+    geometry_warnings = _epipolar_geometry_warnings(image_left, image_right, camera1, camera2, matches)
     fit = fit_fundamental(pts1, pts2, threshold=1.0)
     if not fit.ok or fit.inliers.sum() < 8:
         raise InputError(f"no fundamental matrix for this pair ({fit.message or 'too few inliers'})")
@@ -223,7 +248,7 @@ def _rectify_from_f(image_left: np.ndarray, image_right: np.ndarray, camera1=Non
         "distortion": result.distortion,
         "H1": result.H1,
         "H2": result.H2,
-        "reasons": result.reasons,
+        "reasons": geometry_warnings + list(result.reasons),
     }
     return result.left, result.right, summary
 
@@ -340,6 +365,11 @@ def depth(
     check = check_rectified(image_left, image_right, matches, what="rig" if rig else "pair")
     timings["check_s"] = time.perf_counter() - start
     summary["rectification_check"] = check.to_dict()
+    if len(matches) and float(np.median(np.abs(matches.pts_left[:, 0] - matches.pts_right[:, 0]))) < 0.5:
+        raise RectificationError(
+            "the matches show no disparity (median |dx| < 0.5 px): the same image twice, or a scene too "
+            "far for this baseline - no depth can be computed"
+        )
     if rectified and not check.ok:
         raise RectificationError(
             "--rectified: the pair does not look rectified: "
