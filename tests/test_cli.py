@@ -174,3 +174,14 @@ def test_seed_out_of_range_output_file_and_report_to_stdout_are_refused(pair_fil
     (tmp_path / "file").write_text("")
     proc = run("demo", "--output", tmp_path / "file")
     assert proc.returncode == 2 and "expected a folder, got a file" in proc.stderr
+
+
+def test_flag_names_in_messages(pair_files, tmp_path):
+    folder, K = pair_files
+    proc = run("analyze", folder / "a.png", folder / "b.png", "--K2", K, "-q")
+    assert proc.returncode == 2 and proc.stderr.startswith("error: --camera2, --K2:")
+    proc = run("depth", folder / "a.png", folder / "b.png", "--rectified", "--focal", 500, "--baseline", 0.1,
+               "--num-disparities", 20, "-o", tmp_path / "d")  # fmt: skip
+    assert proc.returncode == 2 and "--num-disparities:" in proc.stderr
+    proc = run("calibrate", "--board", "9", "--left", str(folder / "*.png"), "-o", tmp_path / "r.yaml")
+    assert proc.returncode == 2 and "--board:" in proc.stderr

@@ -259,3 +259,9 @@ def test_report_bad_options(analyzed):
         build_report(result, pair.image1, pair.image2, explorer_width=0)
     with pytest.raises(InputError, match="image1"):
         build_report(result, "missing.png", pair.image2)
+
+
+def test_images_of_another_size_than_the_result_are_refused(analyzed):
+    result, pair = analyzed
+    with pytest.raises(InputError, match="image1: the result was computed on a"):
+        build_report(result, pair.image1[:100, :100], pair.image2)

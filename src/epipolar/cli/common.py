@@ -133,6 +133,8 @@ def load_cameras(camera: Path | None, K: str | None, camera2: Path | None, K2: s
         raise InputError("--camera, --K: give one or the other, not both")
     if camera2 is not None and K2 is not None:
         raise InputError("--camera2, --K2: give one or the other, not both")
+    if (camera2 is not None or K2 is not None) and camera is None and K is None:
+        raise InputError("--camera2, --K2: camera 2 given without camera 1 (--camera or --K)")
     cam1 = load_camera(camera) if camera is not None else Camera.from_shorthand(K) if K else None
     cam2 = load_camera(camera2) if camera2 is not None else Camera.from_shorthand(K2) if K2 else None
     return cam1, cam2

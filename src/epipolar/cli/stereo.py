@@ -21,6 +21,7 @@ from epipolar.cli.common import (
     CameraOption,
     MaxPixelsOption,
     app,
+    as_cli_option_error,
     check_writable,
     guarded,
     load_cameras,
@@ -82,9 +83,14 @@ def calibrate(
 
     if square <= 0:
         raise OptionError(f"--square: expected a positive size, got {square}")
-    target = Board.parse(
-        board, square, "charuco" if charuco else "chessboard", marker=marker, dictionary=dictionary
-    )
+    try:
+        target = Board.parse(
+            board, square, "charuco" if charuco else "chessboard", marker=marker, dictionary=dictionary
+        )
+    except OptionError as exc:
+        raise as_cli_option_error(exc) from None
+    except InputError as exc:  # the board's own validation names its field: name the flag instead
+        raise as_cli_option_error(OptionError(str(exc))) from None
     check_writable(str(output), "--output")
     left_paths = expand_patterns(left, "--left")
     right_paths = expand_patterns(right, "--right") if right else None
@@ -317,14 +323,17 @@ def depth(
         raise OptionError("--focal, --baseline: give both")
     if z_min is not None and z_max is not None and z_min >= z_max:
         raise OptionError(f"--z-min, --z-max: expected z_min < z_max, got {z_min} >= {z_max}")
-    options = DisparityOptions(
-        method=method.value,
-        min_disparity=min_disparity,
-        num_disparities=num_disparities,
-        block_size=block_size,
-        wls=wls,
-        fill_holes=fill,
-    )
+    try:
+        options = DisparityOptions(
+            method=method.value,
+            min_disparity=min_disparity,
+            num_disparities=num_disparities,
+            block_size=block_size,
+            wls=wls,
+            fill_holes=fill,
+        )
+    except InputError as exc:  # "num_disparities: ..." -> "--num-disparities: ..."
+        raise as_cli_option_error(OptionError(str(exc))) from None
 
     check_output_folder(output)
     start = time.perf_counter()

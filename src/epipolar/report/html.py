@@ -239,6 +239,14 @@ def build_report(
     """
     img1 = as_bgr(load_image(image1, "image1"), "image1")
     img2 = as_bgr(load_image(image2, "image2"), "image2")
+    for name, image in (("image1", img1), ("image2", img2)):
+        expected = result.inputs.get("size1" if name == "image1" else "size2")
+        size = [image.shape[1], image.shape[0]]
+        if expected is not None and list(expected) != size:
+            raise InputError(
+                f"{name}: the result was computed on a {expected[0]}x{expected[1]} image, got "
+                f"{size[0]}x{size[1]}: pass the images given to analyze"
+            )
     if figures is None:
         figures = collect_figures(result, img1, img2, rectified=rectified, disparity=disparity)
     if names is None:

@@ -82,6 +82,8 @@ def depth_from_disparity(
 ) -> np.ndarray:
     """Depth map (H, W) float32 in ``geometry.unit``; NaN where the disparity is invalid, where
     ``d + doffs <= 0`` (at or beyond infinity) and outside ``z_range = (z_min, z_max)`` when given."""
+    if not isinstance(geometry, RectifiedGeometry):
+        raise InputError(f"geometry: expected a RectifiedGeometry, got {type(geometry).__name__}")
     d = np.asarray(disparity, dtype=np.float32)
     if d.ndim != 2:
         raise InputError(f"disparity: expected shape (H, W), got {d.shape}")
