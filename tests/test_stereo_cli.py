@@ -191,8 +191,7 @@ def board_files(tmp_path_factory):
 
 
 def test_calibrate_rig_and_ros(board_files, tmp_path):
-    ros = tmp_path / "ros"
-    ros.mkdir()
+    ros = tmp_path / "ros"  # created by calibrate, like --figures
     out = tmp_path / "rig.yaml"
     result = invoke("calibrate", "--board", "9x6", "--square", 0.025, "--left", f"{board_files}/left*.png",
                     "--right", f"{board_files}/right*.png", "-o", out, "--ros-dir", ros)  # fmt: skip

@@ -98,8 +98,8 @@ def calibrate(
         raise InputError(
             f"--left, --right: {len(left_paths)} left images but {len(right_paths)} right images"
         )
-    if ros_dir is not None and not ros_dir.is_dir():
-        raise InputError(f"--ros-dir: folder does not exist: {ros_dir}")
+    if ros_dir is not None:
+        check_output_folder(ros_dir, "--ros-dir")  # created when the calibration succeeds, like --figures
     total = len(left_paths) + len(right_paths or [])
     with Progress(console=stderr, transient=True, disable=quiet) as progress:
         task = progress.add_task("finding corners", total=total)
@@ -112,6 +112,7 @@ def calibrate(
 
         save_camera(result.camera, output)
         if ros_dir is not None:
+            ros_dir.mkdir(exist_ok=True)
             write_ros_camera_info(ros_camera_info(result.camera, "camera"), ros_dir / "camera.yaml")
         if not quiet:
             stderr.print(f"RMS {result.rms:.3f} px over {len(result.per_view_rms)} views")
@@ -125,6 +126,7 @@ def calibrate(
     rig = calibrate_stereo(views_left, views_right)
     save_rig(rig, output)
     if ros_dir is not None:
+        ros_dir.mkdir(exist_ok=True)
         rect = rig.rectification()
         write_ros_camera_info(
             ros_camera_info(rig.camera1, "left", rect["R1"], rect["P1"]), ros_dir / "left.yaml"
