@@ -106,25 +106,10 @@ def pair_task(
     cache_root: str,
     max_pixels: int = DEFAULT_MAX_PIXELS,
 ) -> tuple[dict[str, Any], dict[str, Any]]:
-    """Analyze one pair from cached features. Returns ``(row, worker stats)``; never raises."""
-    with pixel_limit(max_pixels):
-        return _pair_task(
-            name1, name2, path1, path2, detected1, detected2, camera1, camera2, options, cache_root
-        )
+    """Analyze one pair from cached features. Returns ``(row, worker stats)``; never raises.
 
-
-def _pair_task(
-    name1: str,
-    name2: str,
-    path1: str,
-    path2: str,
-    detected1: dict[str, Any],
-    detected2: dict[str, Any],
-    camera1: Camera | None,
-    camera2: Camera | None,
-    options: AnalyzeOptions,
-    cache_root: str,
-) -> tuple[dict[str, Any], dict[str, Any]]:
+    ``max_pixels`` is the driver's --max-pixels: the images are opened here, on the worker.
+    """
     from epipolar.features import match
     from epipolar.twoview import analyze
 
@@ -158,7 +143,10 @@ def _pair_task(
         # One camera for both images (--K, --camera, a '*' default): give it once, so that analyze
         # refuses two images of different sizes exactly as `epipolar analyze` does.
         shared = camera2 is camera1
-        result = analyze(path1, path2, camera1, None if shared else camera2, matches=found, options=options)
+        with pixel_limit(max_pixels):  # analyze opens the two image files
+            result = analyze(
+                path1, path2, camera1, None if shared else camera2, matches=found, options=options
+            )
         row: dict[str, Any] = {"pair": f"{name1} {name2}", "image1": name1, "image2": name2, "status": "ok"}
         row.update(result.to_dict())
         row["timings"] = dict(

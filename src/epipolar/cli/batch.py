@@ -36,8 +36,8 @@ from epipolar.cli.common import (
     SeedOption,
     ThresholdOption,
     TopKOption,
+    analysis_options,
     app,
-    as_cli_option_error,
     check_writable,
     guarded,
     load_cameras,
@@ -45,7 +45,7 @@ from epipolar.cli.common import (
     write_json,
 )
 from epipolar.cli.files import check_output_folder
-from epipolar.errors import InputError, OptionError
+from epipolar.errors import InputError
 
 
 class FailOn(str, Enum):
@@ -73,19 +73,6 @@ SchedulerOption = Annotated[
     str | None, typer.Option(help="Run on an existing Dask cluster, e.g. tcp://HOST:8786.")
 ]
 QuietOption = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar and no summary.")]
-
-
-def _options(preset, **overrides):
-    from epipolar.config import make_options
-
-    values = {k: (v.value if isinstance(v, Enum) else v) for k, v in overrides.items()}
-    try:
-        return make_options(
-            preset=None if preset is None else preset.value,
-            **{k: v for k, v in values.items() if v is not None},
-        )
-    except OptionError as exc:
-        raise as_cli_option_error(exc) from None
 
 
 class _RateColumn(ProgressColumn):
@@ -228,7 +215,7 @@ def batch(
         camera_set = load_camera_map(cameras)
     else:
         camera_set = CameraSet(default=load_cameras(camera, K, None, None)[0])
-    options = _options(
+    options = analysis_options(
         preset,
         features=features,
         max_features=max_features,
@@ -307,7 +294,7 @@ def sequence(
     if min_angle < 0:
         raise InputError(f"--min-angle: expected degrees >= 0, got {min_angle}")
     cam = load_cameras(camera, K, None, None)[0]
-    options = _options(
+    options = analysis_options(
         preset,
         features=features,
         max_features=max_features,

@@ -150,6 +150,21 @@ def as_cli_option_error(exc: OptionError) -> OptionError:
     return OptionError(f"{flag}:{rest}")
 
 
+def analysis_options(preset: Enum | None, **flags: Any):
+    """The ``AnalyzeOptions`` the analysis flags ask for: the preset with every flag given on top.
+
+    ``flags`` are option fields (``threshold_px=...``) holding the parsed flag values; None (and the
+    enum choices' values) mean "not given". An invalid value raises the error naming the flag.
+    """
+    from epipolar.config import make_options
+
+    given = {k: (v.value if isinstance(v, Enum) else v) for k, v in flags.items() if v is not None}
+    try:
+        return make_options(preset=None if preset is None else preset.value, **given)
+    except OptionError as exc:
+        raise as_cli_option_error(exc) from None
+
+
 def check_writable(destination: str | None, flag: str, stdout_ok: bool = True) -> None:
     """Refuse an output path that cannot be written before doing any work ('-' = stdout if allowed)."""
     if destination is None:

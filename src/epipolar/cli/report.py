@@ -26,14 +26,13 @@ from epipolar.cli.common import (
     SeedOption,
     ThresholdOption,
     TopKOption,
+    analysis_options,
     app,
-    as_cli_option_error,
     check_writable,
     guarded,
     load_cameras,
 )
 from epipolar.cli.outputs import FiguresOption, check_figures_dir, write_outputs
-from epipolar.errors import OptionError
 
 
 @app.command()
@@ -72,28 +71,19 @@ def report(
     check_writable(output, "--output", stdout_ok=False)
     check_figures_dir(figures)
     cam1, cam2 = load_cameras(camera, K, camera2, K2)
-    overrides = {
-        "features": None if features is None else features.value,
-        "max_features": max_features,
-        "max_image_side": max_image_side,
-        "ratio": ratio,
-        "cross_check": cross_check or None,
-        "top_k": top_k,
-        "threshold_px": threshold,
-        "backend": None if backend is None else backend.value,
-        "seed": seed,
-    }
-    try:
-        result = run(
-            str(image1),
-            str(image2),
-            cam1,
-            cam2,
-            preset=None if preset is None else preset.value,
-            **{k: v for k, v in overrides.items() if v is not None},
-        )
-    except OptionError as exc:
-        raise as_cli_option_error(exc) from None
+    options = analysis_options(
+        preset,
+        features=features,
+        max_features=max_features,
+        max_image_side=max_image_side,
+        ratio=ratio,
+        cross_check=cross_check or None,
+        top_k=top_k,
+        threshold_px=threshold,
+        backend=backend,
+        seed=seed,
+    )
+    result = run(str(image1), str(image2), cam1, cam2, options=options)
     console = Console()
     if not quiet:
         print_summary(result, console)
