@@ -11,7 +11,9 @@ pixels with error > 2 px or no value; density; EPE over pixels with a value.
 
     .venv/bin/python benchmarks/stereo.py [--data ../shared/data] [--repeats 7]
 
-Prints a Markdown table (the one in docs/benchmarks.md). Compare rows of one run, not across runs.
+Prints two Markdown tables (the ones in docs/benchmarks.md): the disparity comparison, then the
+calibration (OpenCV chessboard rig) and depth (Motorcycle with its calib.txt) targets.
+Compare rows of one run, not across runs.
 """
 
 from __future__ import annotations
@@ -100,12 +102,50 @@ def table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def calibration_and_depth(data: Path) -> str:
+    """The other stereo targets: the OpenCV chessboard rig (RMS, left K against the shipped
+    left_intrinsics.yml, corner |dy| after rectification) and Motorcycle's depth with its calib.txt."""
+    import glob
+
+    from epipolar.bench.stereo import rectified_corner_dy, relative_depth_error
+    from epipolar.stereo.calibrate import Board, calibrate_stereo, detect_views
+
+    folder = data / "calib" / "opencv_stereo_chessboard"
+    board = Board(9, 6, 0.025)
+    left = detect_views(sorted(glob.glob(str(folder / "left*.jpg"))), board)
+    right = detect_views(sorted(glob.glob(str(folder / "right*.jpg"))), board)
+    rig = calibrate_stereo(left, right)
+    storage = cv2.FileStorage(str(folder / "left_intrinsics.yml"), cv2.FILE_STORAGE_READ)
+    K_ref = storage.getNode("camera_matrix").mat()
+    storage.release()
+    K = rig.camera1.K
+    k_error = max(abs(K[i, j] - K_ref[i, j]) / K_ref[i, j] for i, j in ((0, 0), (1, 1), (0, 2), (1, 2)))
+    dy = rectified_corner_dy(rig, left, right)
+    pair = motorcycle_quarter(data)
+    relative = relative_depth_error(pair, compute_disparity(pair.left, pair.right).disparity)
+    return "\n".join(
+        [
+            "| target | bound | measured |",
+            "|---|---|---|",
+            f"| chessboard rig: stereo RMS (px) | < 0.5 | {rig.rms:.3f} |",
+            f"| chessboard rig: largest relative error of fx, fy, cx, cy vs left_intrinsics.yml | < 1 % "
+            f"| {100 * k_error:.2f} % |",
+            "| chessboard rig: median corner \\|dy\\| after rectification (px) | < 0.3 "
+            f"| {np.median(dy):.3f} |",
+            f"| Motorcycle with calib.txt: median relative depth error on GT-valid pixels | < 5 % "
+            f"| {100 * float(np.nanmedian(relative)):.2f} % |",
+        ]
+    )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", type=Path, default=DEFAULT_DATA)
     parser.add_argument("--repeats", type=int, default=7)
     args = parser.parse_args()
     print(table(run(args.data, args.repeats)))
+    print()
+    print(calibration_and_depth(args.data))
 
 
 if __name__ == "__main__":

@@ -261,15 +261,9 @@ def test_real_pairs_beat_half_of_the_guide(shared_data):
 
 
 def test_motorcycle_depth_error(shared_data):
-    from epipolar.bench.stereo import motorcycle_quarter
+    from epipolar.bench.stereo import motorcycle_quarter, relative_depth_error
 
     pair = motorcycle_quarter(shared_data)
-    calib = read_middlebury_calib(pair.calib)
-    K = calib.camera0.K
-    geometry = RectifiedGeometry(calib.focal, K[0, 2], K[1, 2], calib.baseline, calib.doffs, "mm")
-    depth = depth_from_disparity(compute_disparity(pair.left, pair.right).disparity, geometry)
-    valid = np.isfinite(pair.gt)
-    gt_depth = depth_from_disparity(pair.gt, geometry)[valid]
-    relative = np.abs(depth[valid] - gt_depth) / gt_depth
+    relative = relative_depth_error(pair, compute_disparity(pair.left, pair.right).disparity)
     assert np.nanmedian(relative) < 0.05
     assert np.isfinite(relative).mean() > 0.99

@@ -299,16 +299,6 @@ def test_opencv_chessboard_set_targets(shared_data):
     K = rig.camera1.K
     for i, j in ((0, 0), (1, 1), (0, 2), (1, 2)):
         assert abs(K[i, j] - K_ref[i, j]) < 0.01 * K_ref[i, j], (i, j)
-    rect = rig.rectification()
-    dy = []
-    for a, b in zip(left.detections, right.detections, strict=True):
-        if a is None or b is None:
-            continue
-        r1 = cv2.undistortPoints(
-            a.image_points[:, None], rig.camera1.K, rig.camera1.dist, R=rect["R1"], P=rect["P1"]
-        )
-        r2 = cv2.undistortPoints(
-            b.image_points[:, None], rig.camera2.K, rig.camera2.dist, R=rect["R2"], P=rect["P2"]
-        )
-        dy.append(np.abs(r1[:, 0, 1] - r2[:, 0, 1]))
-    assert np.median(np.concatenate(dy)) < 0.3
+    from epipolar.bench.stereo import rectified_corner_dy
+
+    assert np.median(rectified_corner_dy(rig, left, right)) < 0.3

@@ -61,3 +61,37 @@ def disparity_metrics(disparity: np.ndarray, gt: np.ndarray, threshold: float = 
         "density": 100.0 * float(has_value.mean()),
         "epe": float(error[has_value].mean()) if has_value.any() else float("nan"),
     }
+
+
+def rectified_corner_dy(rig, left_views, right_views) -> np.ndarray:
+    """|dy| (px) of every board corner seen in both images, after rectifying with the rig's R1 P1 R2 P2.
+
+    ``left_views``, ``right_views``: ``stereo.calibrate.Views`` of the same image pairs.
+    """
+    rect = rig.rectification()
+    dy = []
+    for a, b in zip(left_views.detections, right_views.detections, strict=True):
+        if a is None or b is None:
+            continue
+        r1 = cv2.undistortPoints(
+            a.image_points[:, None], rig.camera1.K, rig.camera1.dist, R=rect["R1"], P=rect["P1"]
+        )
+        r2 = cv2.undistortPoints(
+            b.image_points[:, None], rig.camera2.K, rig.camera2.dist, R=rect["R2"], P=rect["P2"]
+        )
+        dy.append(np.abs(r1[:, 0, 1] - r2[:, 0, 1]))
+    return np.concatenate(dy) if dy else np.zeros(0)
+
+
+def relative_depth_error(pair: StereoPair, disparity: np.ndarray) -> np.ndarray:
+    """|Z - Z_gt| / Z_gt over the GT-valid pixels (NaN where ``disparity`` has no value), with the
+    pair's Middlebury ``calib.txt`` (``Z = f B / (d + doffs)``)."""
+    from epipolar.io.middlebury import read_middlebury_calib
+    from epipolar.stereo.reconstruct import RectifiedGeometry, depth_from_disparity
+
+    calib = read_middlebury_calib(pair.calib)
+    K = calib.camera0.K
+    geometry = RectifiedGeometry(calib.focal, K[0, 2], K[1, 2], calib.baseline, calib.doffs, "mm")
+    valid = np.isfinite(pair.gt)
+    gt_depth = depth_from_disparity(pair.gt, geometry)[valid]
+    return np.abs(depth_from_disparity(disparity, geometry)[valid] - gt_depth) / gt_depth
