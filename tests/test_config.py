@@ -61,3 +61,9 @@ def test_numpy_numbers_are_accepted_and_stored_as_plain_python():
 def test_bools_and_wrong_kinds_of_numbers_are_refused(kwargs):
     with pytest.raises(OptionError, match=next(iter(kwargs))):
         make_options(**kwargs)
+
+
+def test_default_backend_is_the_registry_default():
+    from epipolar.estimation import DEFAULT_BACKEND
+
+    assert AnalyzeOptions().backend == DEFAULT_BACKEND

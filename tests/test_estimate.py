@@ -1,12 +1,12 @@
 import numpy as np
 import pytest
 
-from epipolar.backends import BACKENDS, RansacSettings
 from epipolar.camera import Camera
 from epipolar.errors import InputError
-from epipolar.estimate import fit_essential, fit_fundamental, fit_homography
+from epipolar.estimation import BACKENDS, RansacSettings
+from epipolar.estimation.fits import fit_essential, fit_fundamental, fit_homography
+from epipolar.estimation.pose_recovery import recover_pose
 from epipolar.geometry import normalize_up_to_scale, pose_error_deg, sampson_distance
-from epipolar.pose import recover_pose
 from epipolar.synthetic import make_scene
 
 ALL_BACKENDS = sorted(BACKENDS)
@@ -126,3 +126,57 @@ def test_bad_input_raises_input_error_naming_the_argument():
         fit_fundamental(scene.pts1, scene.pts2, threshold=-1)
     with pytest.raises(InputError, match="backend"):
         fit_fundamental(scene.pts1, scene.pts2, backend="magic")
+
+
+@pytest.mark.parametrize(
+    "old, name",
+    [
+        ("estimate", "fit_fundamental"),
+        ("robust", "estimate_pose"),
+        ("pose", "recover_pose"),
+        ("backends", "BACKENDS"),
+    ],
+)
+def test_old_module_paths_still_work_and_warn(old, name):
+    import importlib
+    import sys
+
+    import epipolar.estimation
+
+    sys.modules.pop(f"epipolar.{old}", None)
+    with pytest.warns(DeprecationWarning, match=f"epipolar.{old} is deprecated"):
+        module = importlib.import_module(f"epipolar.{old}")
+    assert getattr(module, name) is getattr(epipolar.estimation, name)
+
+
+def test_collinear_points_are_refused_by_every_entry_point():
+    """One degeneracy path: the fits, estimate_pose and estimate_fundamental agree."""
+    import epipolar
+    from epipolar.synthetic import make_scene
+
+    scene = make_scene(seed=3, n_points=60)
+    x = np.linspace(10, 600, 60)
+    line1 = np.stack([x, 0.5 * x + 20], axis=1)
+    line2 = np.stack([x + 5, 0.5 * x + 22], axis=1)
+    fits = [
+        fit_fundamental(line1, line2),
+        fit_homography(line1, line2),
+        epipolar.estimate_fundamental(line1, line2).fit,
+        epipolar.estimate_pose(line1, line2, scene.K1).fit,
+    ]
+    for fit in fits:
+        assert not fit.ok and "one line" in fit.message
+        assert not fit.inliers.any()
+
+
+def test_analyze_does_not_call_collinear_matches_planar():
+    import epipolar
+
+    x = np.linspace(10, 600, 60)
+    line1 = np.stack([x, 0.5 * x + 20], axis=1)
+    line2 = np.stack([x + 5, 0.5 * x + 22], axis=1)
+    image = np.random.default_rng(0).integers(0, 255, (480, 640), dtype=np.uint8)
+    result = epipolar.analyze(image, image, matches=(line1, line2))
+    assert result.verdict == "unreliable"
+    assert result.diagnosis.configuration not in ("planar", "planar_or_panoramic", "panoramic")
+    assert "one line" in result.models["F"].message

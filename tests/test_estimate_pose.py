@@ -8,9 +8,9 @@ import pytest
 
 import epipolar
 from epipolar import Camera, InputError, estimate_fundamental, estimate_pose
-from epipolar.backends import BACKENDS, DEFAULT_BACKEND, RansacSettings
 from epipolar.bench.datasets import relative_pose, strecha_images
-from epipolar.estimate import fit_essential, fit_fundamental
+from epipolar.estimation.backends import BACKENDS, DEFAULT_BACKEND, RansacSettings
+from epipolar.estimation.fits import fit_essential, fit_fundamental
 from epipolar.features import detect, match
 from epipolar.geometry import (
     normalize_up_to_scale,

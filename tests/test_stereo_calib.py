@@ -247,7 +247,7 @@ def test_rectifier_reuses_maps_and_checks_size():
 
 
 def test_uncalibrated_rectification_from_f(rendered_pair):
-    from epipolar.estimate import fit_fundamental
+    from epipolar.estimation.fits import fit_fundamental
     from epipolar.features import detect, match
     from epipolar.io.images import to_gray
 

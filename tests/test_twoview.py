@@ -81,15 +81,37 @@ def test_blank_images_are_insufficient():
 
 
 def test_user_matches_skip_detection(rendered_pair):
-    first = analyze(rendered_pair.image1, rendered_pair.image2, rendered_pair.K)
-    again = analyze(
+    first = analyze(rendered_pair.image1, rendered_pair.image2, rendered_pair.K, max_image_side=320)
+    again = analyze(rendered_pair.image1, rendered_pair.image2, rendered_pair.K, matches=first.matches)
+    assert "detection" not in again.timings
+    # The Matches record carries the working scale, so the thresholds and the inliers are the same.
+    assert np.array_equal(again.models["E"].inliers, first.models["E"].inliers)
+    raw = analyze(
         rendered_pair.image1,
         rendered_pair.image2,
         rendered_pair.K,
         matches=(first.matches.pts1, first.matches.pts2),
     )
-    assert again.matches.matcher == "user" and "detection" not in again.timings
-    assert np.array_equal(again.models["E"].inliers, first.models["E"].inliers)
+    assert raw.matches.matcher == "user" and "detection" not in raw.timings
+
+
+def test_threshold_is_in_pixels_of_the_working_image(rendered_pair):
+    """The guide's rule: resize for speed, scale the thresholds with it (docs/conventions.md)."""
+    side = max(rendered_pair.image1.shape[:2])
+    small = analyze(rendered_pair.image1, rendered_pair.image2, rendered_pair.K, max_image_side=side // 2)
+    full = analyze(rendered_pair.image1, rendered_pair.image2, rendered_pair.K, max_image_side=None)
+    assert full.matches.working_scale == 1.0
+    assert small.matches.working_scale == pytest.approx(0.5, abs=0.01)
+    for kind in ("F", "E"):
+        assert full.models[kind].threshold_px == pytest.approx(1.0)
+        assert small.models[kind].threshold_px == pytest.approx(1.0 / small.matches.working_scale)
+    raw = analyze(
+        rendered_pair.image1,
+        rendered_pair.image2,
+        rendered_pair.K,
+        matches=(small.matches.pts1, small.matches.pts2),
+    )
+    assert raw.models["F"].threshold_px == pytest.approx(1.0)  # your own matches: their own pixels
 
 
 def test_same_input_same_output(rendered_pair):

@@ -18,10 +18,15 @@ from epipolar.errors import (
     InputError,
     OptionError,
 )
-from epipolar.estimate import fit_essential, fit_fundamental, fit_homography
+from epipolar.estimation.estimators import (
+    FundamentalEstimate,
+    PoseEstimate,
+    estimate_fundamental,
+    estimate_pose,
+)
+from epipolar.estimation.fits import fit_essential, fit_fundamental, fit_homography
 from epipolar.io.calibration import load_camera
 from epipolar.results import Diagnosis, Matches, ModelFit, Pose, Reason, TwoViewResult
-from epipolar.robust import FundamentalEstimate, PoseEstimate, estimate_fundamental, estimate_pose
 from epipolar.twoview import analyze
 
 try:

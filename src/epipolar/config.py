@@ -14,7 +14,6 @@ from typing import Any
 
 import numpy as np
 
-from epipolar.backends import BACKENDS, DEFAULT_BACKEND
 from epipolar.errors import OptionError
 from epipolar.features import DETECTORS
 
@@ -196,8 +195,10 @@ class AnalyzeOptions:
         ratio: Lowe's ratio-test bound (None disables it).
         cross_check: keep only mutual nearest neighbours.
         top_k: keep at most this many matches (best descriptor distance first) before RANSAC.
-        threshold_px: inlier threshold, px of the input images, for F, E and H.
-        backend: robust estimator, a key of ``epipolar.backends.BACKENDS``.
+        threshold_px: inlier threshold for F, E and H in pixels of the images the features were found
+            in (the working copies of ``max_image_side``; input pixels for your own matches). The
+            fits record it converted to input pixels (``ModelFit.threshold_px``).
+        backend: robust estimator, a key of ``epipolar.estimation.backends.BACKENDS``.
         seed, confidence, max_iterations: RANSAC settings; the same seed gives the same result.
         min_triangulation_angle_deg: triangulated points under this angle are not ``valid``.
         fit_homography: also fit H (needed for the planar / panoramic checks).
@@ -216,7 +217,8 @@ class AnalyzeOptions:
     cross_check: bool = False
     top_k: int | None = None
     threshold_px: float = 1.0
-    backend: str = DEFAULT_BACKEND
+    #: ``estimation.backends.DEFAULT_BACKEND`` (tests/test_config.py keeps the two equal).
+    backend: str = "auto"
     seed: int = 0
     confidence: float = 0.9999
     max_iterations: int = 10000
@@ -226,6 +228,9 @@ class AnalyzeOptions:
 
     def __post_init__(self) -> None:
         _choice("features", self.features, DETECTORS)
+        # Imported here: the estimation package reads these options' records itself (a cycle at import).
+        from epipolar.estimation.backends import BACKENDS
+
         _choice("backend", self.backend, BACKENDS)
         _integer(self, "max_features", minimum=8)
         _integer(self, "max_iterations", minimum=1)

@@ -57,6 +57,8 @@ class Features:
         responses: (K,) detector response, larger is stronger.
         sizes: (K,) keypoint diameter in px (input resolution).
         detector: registry name.
+        scale: ``(sx, sy)``, pixels of the image the features were found in per input pixel
+            (1, 1 at full resolution).
     """
 
     pts: np.ndarray
@@ -64,6 +66,7 @@ class Features:
     responses: np.ndarray
     sizes: np.ndarray
     detector: str
+    scale: tuple[float, float] = (1.0, 1.0)
 
     def __len__(self) -> int:
         return int(self.pts.shape[0])
@@ -111,7 +114,7 @@ def detect(
     if (sx, sy) != (1.0, 1.0):
         pts = (pts + 0.5) / np.array([sx, sy]) - 0.5
         sizes = sizes / np.sqrt(sx * sy)
-    return Features(pts, descriptors, responses, sizes, detector)
+    return Features(pts, descriptors, responses, sizes, detector, (float(sx), float(sy)))
 
 
 def _no_features(detector: str) -> Features:
@@ -205,4 +208,11 @@ def _matches(features1, features2, indices, distances, ratios, matcher_name, cou
         detector=features1.detector,
         matcher=matcher_name,
         counts=counts,
+        working_scale=working_scale(features1.scale, features2.scale),
     )
+
+
+def working_scale(scale1: tuple[float, float], scale2: tuple[float, float]) -> float:
+    """Pixels of the working images per input pixel, one number for the pair: the geometric mean of
+    both images' axis scales (a Sampson distance mixes both images' pixels)."""
+    return float(np.prod([*scale1, *scale2]) ** 0.25)

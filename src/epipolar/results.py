@@ -56,6 +56,8 @@ class Matches:
         ratios: (N,) best / second-best descriptor distance (NaN when not computed).
         detector, matcher: names of the methods that produced them.
         counts: named counts of each filtering stage (keypoints, candidates, after ratio test, ...).
+        working_scale: pixels of the images the features were found in per input pixel (1 when they
+            were found at full resolution or given by the user); thresholds are in those pixels.
     """
 
     pts1: np.ndarray
@@ -66,6 +68,7 @@ class Matches:
     detector: str
     matcher: str
     counts: dict[str, int] = field(default_factory=dict)
+    working_scale: float = 1.0
 
     def __post_init__(self) -> None:
         for name in ("pts1", "pts2", "indices", "distances", "ratios"):
@@ -98,6 +101,7 @@ class Matches:
             "matcher": self.matcher,
             "num_matches": len(self),
             "counts": jsonify(self.counts),
+            "working_scale": self.working_scale,
         }
         if include_points:
             out["pts1"] = jsonify(self.pts1)

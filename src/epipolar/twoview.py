@@ -13,12 +13,12 @@ from typing import Any
 import cv2
 import numpy as np
 
-from epipolar.backends import RansacSettings
 from epipolar.camera import Camera, as_camera
 from epipolar.config import AnalyzeOptions, make_options
 from epipolar.diagnose import diagnose
 from epipolar.errors import CalibrationError, InputError
-from epipolar.estimate import (
+from epipolar.estimation.backends import RansacSettings
+from epipolar.estimation.fits import (
     H_THRESHOLD_FACTOR,
     MIN_POINTS,
     failed_fit,
@@ -26,9 +26,9 @@ from epipolar.estimate import (
     fit_fundamental,
     fit_homography,
 )
+from epipolar.estimation.pose_recovery import recover_pose
 from epipolar.features import detect, match
 from epipolar.io.images import image_size, load_image, to_gray
-from epipolar.pose import recover_pose
 from epipolar.results import Matches, ModelFit, TwoViewResult
 
 
@@ -194,6 +194,9 @@ def _fit_models(
     found: Matches, cam1: Camera | None, cam2: Camera | None, opts: AnalyzeOptions
 ) -> dict[str, ModelFit]:
     settings = RansacSettings(seed=opts.seed, confidence=opts.confidence, max_iterations=opts.max_iterations)
+    # threshold_px is in pixels of the images the features were found in (the working copies):
+    # a keypoint's noise is about a pixel there, whatever the input resolution.
+    threshold = opts.threshold_px / found.working_scale
     n = len(found)
     kinds = ["F"] + (["E"] if cam1 is not None else []) + (["H"] if opts.fit_homography else [])
     models: dict[str, ModelFit] = {}
@@ -201,18 +204,17 @@ def _fit_models(
         # Below the diagnosis' minimum (8) F is not even attempted: too few matches is "insufficient".
         needed = max(MIN_POINTS[kind], opts.diagnosis.min_matches) if kind == "F" else MIN_POINTS[kind]
         if n < needed:
-            models[kind] = failed_fit(
-                kind, n, opts.threshold_px, opts.backend, f"{n} matches, at least {needed} needed"
-            )
+            message = f"{n} matches, at least {needed} needed"
+            models[kind] = failed_fit(kind, n, threshold, opts.backend, message)
         elif kind == "F":
-            models[kind] = fit_fundamental(found.pts1, found.pts2, opts.threshold_px, opts.backend, settings)
+            models[kind] = fit_fundamental(found.pts1, found.pts2, threshold, opts.backend, settings)
         elif kind == "E":
             models[kind] = fit_essential(
-                found.pts1, found.pts2, cam1, cam2, opts.threshold_px, opts.backend, settings
+                found.pts1, found.pts2, cam1, cam2, threshold, opts.backend, settings
             )
         else:
             models[kind] = fit_homography(
-                found.pts1, found.pts2, opts.threshold_px * H_THRESHOLD_FACTOR, opts.backend, settings
+                found.pts1, found.pts2, threshold * H_THRESHOLD_FACTOR, opts.backend, settings
             )
     return models
 

@@ -25,7 +25,7 @@ from epipolar.features import Features, detect
 from epipolar.io.images import image_size, load_image
 
 #: Bump when the stored layout or the detection code changes in a way that alters features.
-CACHE_VERSION = 1
+CACHE_VERSION = 2
 
 
 @dataclass(frozen=True)
@@ -72,7 +72,12 @@ class FeatureCache:
             with np.load(self.path(digest), allow_pickle=False) as data:
                 meta = json.loads(bytes(data["meta"]).decode("utf-8"))
                 features = Features(
-                    data["pts"], data["descriptors"], data["responses"], data["sizes"], meta["detector"]
+                    data["pts"],
+                    data["descriptors"],
+                    data["responses"],
+                    data["sizes"],
+                    meta["detector"],
+                    tuple(float(s) for s in meta["scale"]),
                 )
         except (OSError, KeyError, ValueError, zipfile.BadZipFile):
             return None
@@ -83,7 +88,12 @@ class FeatureCache:
     def store(self, digest: str, features: Features, size: tuple[int, int]) -> None:
         target = self.path(digest)
         target.parent.mkdir(parents=True, exist_ok=True)
-        meta = {"detector": features.detector, "settings": self.settings.tag, "size": list(size)}
+        meta = {
+            "detector": features.detector,
+            "settings": self.settings.tag,
+            "size": list(size),
+            "scale": list(features.scale),
+        }
         fd, temp = tempfile.mkstemp(prefix=f".{digest[:16]}-", suffix=".tmp", dir=target.parent)
         try:
             with os.fdopen(fd, "wb") as handle:

@@ -20,9 +20,9 @@ import typer
 from rich.console import Console
 from typer.core import TyperGroup
 
-from epipolar.backends import BACKENDS
 from epipolar.config import PRESETS
 from epipolar.errors import EpipolarError, InputError, OptionError
+from epipolar.estimation.backends import BACKENDS
 from epipolar.features import DETECTORS
 
 

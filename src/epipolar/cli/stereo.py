@@ -229,7 +229,7 @@ def _epipolar_geometry_warnings(image_left, image_right, camera1, camera2, match
 
 
 def _rectify_from_f(image_left: np.ndarray, image_right: np.ndarray, camera1=None, camera2=None):
-    from epipolar.estimate import fit_fundamental
+    from epipolar.estimation.fits import fit_fundamental
     from epipolar.features import detect, match
     from epipolar.io.images import to_gray
     from epipolar.stereo.rectify import rectify_uncalibrated

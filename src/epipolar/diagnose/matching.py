@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from epipolar.backends import BACKENDS, RansacSettings
 from epipolar.config import DiagnosisOptions
 from epipolar.diagnose.metrics import Inputs
-from epipolar.estimate import fit_fundamental
+from epipolar.estimation.backends import BACKENDS, RansacSettings
+from epipolar.estimation.fits import fit_fundamental
 from epipolar.results import Reason
 
 SECOND_MODEL_ITERATIONS = 600

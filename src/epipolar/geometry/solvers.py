@@ -1,7 +1,7 @@
 """Reference minimal and linear solvers for F (pure NumPy).
 
 These are the textbook algorithms, used to test the robust backends and as a readable baseline; the
-pipeline itself runs OpenCV / PoseLib RANSAC (estimate.py).
+pipeline itself runs OpenCV / PoseLib RANSAC (estimation/fits.py).
 """
 
 from __future__ import annotations

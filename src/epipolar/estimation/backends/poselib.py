@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import poselib
 
-from epipolar.backends.base import RansacSettings, RawFit
+from epipolar.estimation.backends.base import RansacSettings, RawFit
 from epipolar.geometry.homogeneous import skew
 
 
@@ -24,7 +24,7 @@ def _ransac_options(threshold_px: float, settings: RansacSettings) -> dict:
 
 
 def _pinhole(K: np.ndarray) -> dict:
-    # PoseLib's PINHOLE has no skew: the caller passes skew-free intrinsics (see estimate.py).
+    # PoseLib's PINHOLE has no skew: the caller passes skew-free intrinsics (see estimation/fits.py).
     return {
         "model": "PINHOLE",
         "width": 0,

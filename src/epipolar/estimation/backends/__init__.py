@@ -1,6 +1,6 @@
 """Robust estimators behind one interface.
 
-A backend turns correspondences into candidate models; ``epipolar.estimate`` validates the input,
+A backend turns correspondences into candidate models; ``epipolar.estimation.fits`` validates the input,
 converts thresholds, scores every candidate with our own residuals and builds the ``ModelFit``. So
 residuals and inlier masks mean the same thing whatever backend produced the matrix.
 
@@ -9,10 +9,10 @@ residuals and inlier masks mean the same thing whatever backend produced the mat
 
 from __future__ import annotations
 
-from epipolar.backends.auto import AutoBackend
-from epipolar.backends.base import Backend, RansacSettings, RawFit
-from epipolar.backends.opencv import OpenCVBackend
-from epipolar.backends.poselib_backend import PoseLibBackend
+from epipolar.estimation.backends.auto import AutoBackend
+from epipolar.estimation.backends.base import Backend, RansacSettings, RawFit
+from epipolar.estimation.backends.opencv import OpenCVBackend
+from epipolar.estimation.backends.poselib import PoseLibBackend
 
 BACKENDS: dict[str, Backend] = {
     "auto": AutoBackend(),

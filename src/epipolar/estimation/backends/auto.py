@@ -14,9 +14,9 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from epipolar.backends.base import RansacSettings, RawFit
-from epipolar.backends.opencv import OpenCVBackend
-from epipolar.backends.poselib_backend import PoseLibBackend
+from epipolar.estimation.backends.base import RansacSettings, RawFit
+from epipolar.estimation.backends.opencv import OpenCVBackend
+from epipolar.estimation.backends.poselib import PoseLibBackend
 
 
 class AutoBackend:

@@ -10,7 +10,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from epipolar.backends.base import RansacSettings, RawFit
+from epipolar.estimation.backends.base import RansacSettings, RawFit
 from epipolar.geometry.homogeneous import from_homogeneous, to_homogeneous
 
 _METHODS = {

@@ -53,7 +53,7 @@ class RawFit:
         message: why it failed, when ``candidates`` is empty.
         R, t: cam2_from_cam1 pose for an E fit when the backend computed one (PoseLib).
         refined: the model already ends with a non-linear refinement on its inliers (PoseLib);
-            otherwise ``epipolar.estimate`` polishes it (``backends.refine``).
+            otherwise ``epipolar.estimation.fits`` polishes it (``backends.refine``).
         backend: the estimator that produced it when it is not the backend called (``auto``).
     """
 

@@ -1,0 +1,284 @@
+"""Robust estimation of F, E and H with pluggable backends.
+
+Thresholds are always pixels of the input images. Whatever backend produced a matrix, we score it
+ourselves: residuals are Sampson distances in px for F and E (E through ``F = K2^-T E K1^-1`` on
+undistorted pixels) and homography Sampson distances in px for H, and ``inliers`` is exactly
+``residuals <= threshold_px``. When a backend returns several candidates (OpenCV's stacked
+solutions) the one with the most inliers wins. A backend that does not refine its model itself
+(OpenCV) gets PoseLib's non-linear refinement on the inliers (``estimation.refine``); the refined model
+is kept when its truncated squared residual (the MSAC score) is no worse.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from epipolar.camera import Camera
+from epipolar.errors import InputError
+from epipolar.estimation import refine
+from epipolar.estimation.backends import BACKENDS, DEFAULT_BACKEND, Backend, RansacSettings, RawFit
+from epipolar.geometry import (
+    fundamental_from_essential,
+    normalize_up_to_scale,
+    sampson_distance,
+    to_homogeneous,
+)
+from epipolar.geometry.homography import homography_sampson_distance
+from epipolar.results import ModelFit
+from epipolar.validation import check_point_pair, check_positive
+
+#: Minimal sample sizes (five-point E, seven-point F, four-point H).
+MIN_POINTS = {"E": 5, "F": 7, "H": 4}
+
+#: H's Sampson distance has 2 degrees of freedom, F's and E's one, so at one threshold F keeps more
+#: true matches than H and the H-vs-F inlier ratio reads low. For Gaussian noise the fair factor is
+#: sqrt(5.991 / 3.841) = 1.25 (equal 95 % chi-square quantiles, as in ORB-SLAM's model selection).
+#: Detector noise is heavier-tailed and anisotropic, and F absorbs the part along the epipolar line:
+#: on the shared real pairs, at 1.25 the planar graf1/graf3 and the pure-rotation Suzanne pair read
+#: 0.73-0.76; at 2.0 planar / rotation-only pairs (graf, box, Suzanne) read 0.85-1.02 and 3D scenes
+#: (Motorcycle, fountain) 0.49-0.76, with ORB and SIFT. The diagnosis benchmark is where this is to be tuned.
+H_THRESHOLD_FACTOR = 2.0
+
+#: Singular-value ratio of the centred points below which they lie on one line (exact collinear
+#: input gives ~1e-16; real matches spread over an image give > 1e-2).
+_COLLINEAR_RATIO = 1e-6
+
+
+def get_backend(name: str | None) -> Backend:
+    """Look a backend up in the registry (None means the default)."""
+    key = DEFAULT_BACKEND if name is None else name
+    if key not in BACKENDS:
+        raise InputError(f"backend: expected one of {sorted(BACKENDS)}, got {name!r}")
+    return BACKENDS[key]
+
+
+def failed_fit(
+    kind: str,
+    n: int,
+    threshold_px: float,
+    backend: str,
+    message: str,
+    seconds: float = 0.0,
+    iterations: int | None = None,
+) -> ModelFit:
+    """A ModelFit that records why no model exists (all residuals inf, no inliers)."""
+    return ModelFit(
+        kind=kind,
+        matrix=None,
+        inliers=np.zeros(n, dtype=bool),
+        residuals=np.full(n, np.inf),
+        threshold_px=threshold_px,
+        backend=backend,
+        iterations=iterations,
+        seconds=seconds,
+        ok=False,
+        message=message,
+    )
+
+
+def fit_fundamental(
+    pts1, pts2, threshold: float = 1.0, backend: str | None = None, settings: RansacSettings | None = None
+) -> ModelFit:
+    """Estimate the fundamental matrix robustly.
+
+    Args:
+        pts1, pts2: (N, 2) pixel (x, y) correspondences, N >= 7.
+        threshold: inlier threshold on the Sampson distance, px.
+        backend: a key of ``epipolar.estimation.backends.BACKENDS`` (None = default).
+        settings: seed, confidence, iteration limit.
+
+    Returns:
+        ModelFit of kind "F" with ``x2^T F x1 = 0``; ``ok`` False (and a message) when the points
+        admit no model (``degeneracy``) or the backend found nothing.
+    """
+    pts1, pts2 = check_point_pair(pts1, pts2, min_count=MIN_POINTS["F"])
+    threshold = check_positive(threshold, "threshold")
+    engine = get_backend(backend)
+    problem = degeneracy(pts1, pts2)
+    if problem:
+        return failed_fit("F", len(pts1), threshold, engine.name, problem)
+    start = time.perf_counter()
+    settings = settings or RansacSettings()
+    raw = engine.fundamental(pts1, pts2, threshold, settings)
+
+    def polish(F, R, t, inliers):
+        refined = refine.refine_fundamental(F, pts1[inliers], pts2[inliers])
+        return None if refined is None else (refined, None, None)
+
+    return _score(
+        raw,
+        "F",
+        pts1,
+        pts2,
+        threshold,
+        engine.name,
+        start,
+        lambda M: sampson_distance(M, pts1, pts2),
+        polish if settings.refine else None,
+    )
+
+
+def fit_essential(
+    pts1,
+    pts2,
+    camera1: Camera,
+    camera2: Camera,
+    threshold: float = 1.0,
+    backend: str | None = None,
+    settings: RansacSettings | None = None,
+) -> ModelFit:
+    """Estimate the essential matrix robustly from pixel points and two calibrated cameras.
+
+    Points are undistorted with each camera first; the threshold stays in pixels (a backend that
+    works in normalized coordinates divides it by the mean focal length).
+
+    Args:
+        pts1, pts2: (N, 2) pixel (x, y) correspondences in the (distorted) input images, N >= 5.
+        camera1, camera2: the cameras of image 1 and image 2.
+        threshold: inlier threshold on the Sampson distance, px.
+
+    Returns:
+        ModelFit of kind "E" with ``x2n^T E x1n = 0`` on normalized coordinates; R, t filled when
+        the backend returned the pose (PoseLib).
+    """
+    pts1, pts2 = check_point_pair(pts1, pts2, min_count=MIN_POINTS["E"])
+    threshold = check_positive(threshold, "threshold")
+    engine = get_backend(backend)
+    problem = degeneracy(pts1, pts2)
+    if problem:
+        return failed_fit("E", len(pts1), threshold, engine.name, problem)
+    start = time.perf_counter()
+    K1, K2 = _skew_free(camera1), _skew_free(camera2)
+    und1 = to_homogeneous(camera1.normalize(pts1)) @ K1[:2].T
+    und2 = to_homogeneous(camera2.normalize(pts2)) @ K2[:2].T
+    settings = settings or RansacSettings()
+    raw = engine.essential(und1, und2, K1, K2, threshold, settings)
+
+    def polish(E, R, t, inliers):
+        pose = refine.refine_pose(E, R, t, und1[inliers], und2[inliers], K1, K2)
+        return None if pose is None else (refine.essential_of(*pose), *pose)
+
+    return _score(
+        raw,
+        "E",
+        pts1,
+        pts2,
+        threshold,
+        engine.name,
+        start,
+        lambda M: sampson_distance(fundamental_from_essential(M, K1, K2), und1, und2),
+        polish if settings.refine else None,
+    )
+
+
+def fit_homography(
+    pts1, pts2, threshold: float = 1.0, backend: str | None = None, settings: RansacSettings | None = None
+) -> ModelFit:
+    """Estimate a homography ``x2 ~ H x1`` robustly.
+
+    Args:
+        pts1, pts2: (N, 2) pixel correspondences, N >= 4.
+        threshold: inlier threshold on the homography Sampson distance (the 4D geometric distance of
+            the pair to H, px).
+
+    Returns:
+        ModelFit of kind "H"; residuals are homography Sampson distances in px.
+    """
+    pts1, pts2 = check_point_pair(pts1, pts2, min_count=MIN_POINTS["H"])
+    threshold = check_positive(threshold, "threshold")
+    engine = get_backend(backend)
+    problem = degeneracy(pts1, pts2)
+    if problem:
+        return failed_fit("H", len(pts1), threshold, engine.name, problem)
+    start = time.perf_counter()
+    # Backends threshold the one-image transfer error, about sqrt(2) times the 4D distance when the
+    # noise is shared by both images; give them that much so they keep every point we would accept.
+    settings = settings or RansacSettings()
+    raw = engine.homography(pts1, pts2, threshold * np.sqrt(2.0), settings)
+
+    def polish(H, R, t, inliers):
+        refined = refine.refine_homography(H, pts1[inliers], pts2[inliers])
+        return None if refined is None else (refined, None, None)
+
+    return _score(
+        raw,
+        "H",
+        pts1,
+        pts2,
+        threshold,
+        engine.name,
+        start,
+        lambda M: homography_sampson_distance(M, pts1, pts2),
+        polish if settings.refine else None,
+    )
+
+
+def degeneracy(pts1: np.ndarray, pts2: np.ndarray) -> str:
+    """Why no two-view model can be estimated from these points ("" when nothing obvious).
+
+    All points identical or all on one line in either image leave E and F undetermined (every
+    epipolar geometry through that line fits), whatever a backend returns.
+    """
+    for pts, which in ((pts1, "image 1"), (pts2, "image 2")):
+        centred = pts - pts.mean(axis=0)
+        s = np.linalg.svd(centred, compute_uv=False)
+        scale = max(1.0, float(np.abs(pts).max()))
+        if s[0] <= 1e-12 * scale:
+            return f"all points are identical in {which}: no two-view model is determined"
+        if s[1] <= _COLLINEAR_RATIO * s[0]:
+            return f"all points lie on one line in {which}: no two-view model is determined"
+    return ""
+
+
+def _msac(residuals: np.ndarray, threshold: float) -> float:
+    """MSAC cost (Torr & Zisserman 2000): squared residuals truncated at the threshold, lower is better."""
+    return float(np.sum(np.minimum(np.nan_to_num(residuals, nan=np.inf), threshold) ** 2))
+
+
+def _score(raw: RawFit, kind, pts1, pts2, threshold, backend, start, residual_fn, polish=None) -> ModelFit:
+    n = pts1.shape[0]
+    best = None
+    for candidate in raw.candidates:
+        residuals = residual_fn(candidate)
+        inliers = residuals <= threshold
+        if best is None or np.count_nonzero(inliers) > np.count_nonzero(best[1]):
+            best = (candidate, inliers, residuals)
+    backend = raw.backend or backend
+    if best is None:
+        seconds = time.perf_counter() - start
+        return failed_fit(kind, n, threshold, backend, raw.message or "no model", seconds, raw.iterations)
+    matrix, inliers, residuals = best
+    R, t = raw.R, raw.t
+    if polish is not None and not raw.refined:
+        refined = polish(matrix, R, t, inliers)
+        if refined is not None:
+            new_residuals = residual_fn(refined[0])
+            if _msac(new_residuals, threshold) <= _msac(residuals, threshold):
+                matrix, R, t = refined
+                residuals, inliers = new_residuals, new_residuals <= threshold
+    seconds = time.perf_counter() - start
+    return ModelFit(
+        kind=kind,
+        matrix=normalize_up_to_scale(matrix),
+        inliers=inliers,
+        residuals=residuals,
+        threshold_px=threshold,
+        backend=backend,
+        iterations=raw.iterations,
+        seconds=seconds,
+        R=R,
+        t=t,
+    )
+
+
+def _skew_free(camera: Camera) -> np.ndarray:
+    """The camera's K without skew: backends take undistorted pixels of this ideal pinhole camera.
+
+    Re-projecting normalized points with it keeps the geometry exact (E is defined on normalized
+    coordinates) while letting PoseLib's PINHOLE model, which has no skew term, be used directly.
+    """
+    K = np.array(camera.K, dtype=np.float64)
+    K[0, 1] = 0.0
+    return K
