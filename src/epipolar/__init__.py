@@ -18,6 +18,7 @@ from epipolar.errors import (
     InputError,
     OptionError,
 )
+from epipolar.estimation.correction import correct_matches
 from epipolar.estimation.estimators import (
     FundamentalEstimate,
     PoseEstimate,
@@ -54,6 +55,7 @@ __all__ = [
     "Reason",
     "TwoViewResult",
     "analyze",
+    "correct_matches",
     "estimate_fundamental",
     "estimate_pose",
     "fit_essential",

@@ -202,6 +202,8 @@ class AnalyzeOptions:
         seed, confidence, max_iterations: RANSAC settings; the same seed gives the same result.
         min_triangulation_angle_deg: triangulated points under this angle are not ``valid``.
         fit_homography: also fit H (needed for the planar / panoramic checks).
+        correct_matches: triangulate after the optimal correction of the inliers
+            (``epipolar.correct_matches``, Hartley & Sturm) instead of the noisy matches.
         diagnosis: thresholds of the diagnosis checks.
     """
 
@@ -224,6 +226,7 @@ class AnalyzeOptions:
     max_iterations: int = 10000
     min_triangulation_angle_deg: float = 2.0
     fit_homography: bool = True
+    correct_matches: bool = False
     diagnosis: DiagnosisOptions = field(default_factory=DiagnosisOptions)
 
     def __post_init__(self) -> None:
@@ -244,7 +247,7 @@ class AnalyzeOptions:
         _real(self, "threshold_px", 0.0, 1e4, False, False, "a pixel threshold > 0")
         _real(self, "confidence", 0.0, 1.0, False, False, "a probability in (0, 1)")
         _real(self, "min_triangulation_angle_deg", 0.0, 90.0, True, False, "degrees in [0, 90)")
-        for name in ("cross_check", "fit_homography"):
+        for name in ("cross_check", "fit_homography", "correct_matches"):
             if not isinstance(getattr(self, name), (bool, np.bool_)):
                 raise OptionError(f"{name}: expected True or False, got {getattr(self, name)!r}")
             object.__setattr__(self, name, bool(getattr(self, name)))

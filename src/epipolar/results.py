@@ -174,6 +174,45 @@ class ModelFit:
 
 
 @dataclass(frozen=True, eq=False)
+class PlanePose:
+    """One physically possible decomposition of a plane-induced homography (``cam2_from_cam1``).
+
+    Attributes:
+        R: (3, 3) rotation; t: (3,) unit translation direction (zeros when the homography is a pure
+            rotation, ``t_over_depth`` ~ 0).
+        n: (3,) unit plane normal in the camera-1 frame, pointing from the plane towards camera 1's
+            side so that the plane is ``n^T X = d`` with ``d > 0``.
+        t_over_depth: ``|t| / d``, baseline over the plane's distance from camera 1 (the scale H keeps).
+        support: H inliers in front of both cameras on the plane's visible side.
+        angle_to_e_deg: ``max(rotation error, translation error)`` against the E pose, degrees
+            (None without an E pose; the translation is left out when ``t`` is zero).
+    """
+
+    R: np.ndarray
+    t: np.ndarray
+    n: np.ndarray
+    t_over_depth: float
+    support: int
+    angle_to_e_deg: float | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("R", "t", "n"):
+            object.__setattr__(self, name, _readonly(getattr(self, name)))
+
+    def to_dict(self, include_matrices: bool = False) -> dict[str, Any]:
+        out: dict[str, Any] = {
+            "t": self.t,
+            "n": self.n,
+            "t_over_depth": self.t_over_depth,
+            "support": self.support,
+            "angle_to_e_deg": self.angle_to_e_deg,
+        }
+        if include_matrices:
+            out["R"] = self.R
+        return jsonify(out)
+
+
+@dataclass(frozen=True, eq=False)
 class Pose:
     """Relative pose ``cam2_from_cam1`` (``X2 = R X1 + t``) and the triangulated inliers.
 
@@ -187,6 +226,10 @@ class Pose:
         angles_deg: (M,) triangulation angle of each point, degrees.
         valid: (M,) bool, in front and ``angles_deg >= min_angle_deg``.
         min_angle_deg: the triangulation-angle filter used for ``valid``.
+        model: the model the pose comes from: "E" (the essential matrix) or "H" (a plane-induced
+            homography, on a planar scene whose E pose agrees with no homography solution).
+        alternatives: on a (nearly) planar scene, the homography solutions that survive the
+            cheirality and plane-visibility tests (one or two); empty otherwise.
     """
 
     R: np.ndarray
@@ -197,6 +240,8 @@ class Pose:
     angles_deg: np.ndarray
     valid: np.ndarray
     min_angle_deg: float
+    model: str = "E"
+    alternatives: tuple[PlanePose, ...] = ()
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -219,6 +264,8 @@ class Pose:
             "num_valid": self.num_valid,
             "min_angle_deg": self.min_angle_deg,
             "translation_scale": "unknown (unit norm)",
+            "model": self.model,
+            "alternatives": [a.to_dict(include_matrices=include_matrices) for a in self.alternatives],
         }
         if include_matrices:
             out["R"] = jsonify(self.R)

@@ -26,6 +26,7 @@ from epipolar.estimation.fits import (
     fit_fundamental,
     fit_homography,
 )
+from epipolar.estimation.homography_pose import apply_plane_model
 from epipolar.estimation.pose_recovery import recover_pose
 from epipolar.features import detect, match
 from epipolar.io.images import image_size, load_image, to_gray
@@ -88,7 +89,15 @@ def analyze(
     tic = time.perf_counter()
     pose = None
     if "E" in models:
-        pose = recover_pose(models["E"], found.pts1, found.pts2, cam1, cam2, opts.min_triangulation_angle_deg)
+        pose = recover_pose(
+            models["E"],
+            found.pts1,
+            found.pts2,
+            cam1,
+            cam2,
+            opts.min_triangulation_angle_deg,
+            correct=opts.correct_matches,
+        )
     timings["pose"] = time.perf_counter() - tic
 
     tic = time.perf_counter()
@@ -103,6 +112,9 @@ def analyze(
         size1=image_size(img1),
         size2=image_size(img2),
         expected_pose=expected_pose,
+    )
+    pose, diagnosis = apply_plane_model(
+        found, models, pose, diagnosis, cam1, cam2, opts.min_triangulation_angle_deg, opts.diagnosis
     )
     timings["diagnosis"] = time.perf_counter() - tic
     timings["total"] = time.perf_counter() - start

@@ -5,7 +5,15 @@ from __future__ import annotations
 import numpy as np
 
 from epipolar.camera import Camera
-from epipolar.geometry import depths, select_pose, triangulate, triangulation_angles_deg
+from epipolar.geometry import (
+    depths,
+    from_homogeneous,
+    fundamental_from_pose,
+    select_pose,
+    to_homogeneous,
+    triangulate,
+    triangulation_angles_deg,
+)
 from epipolar.results import ModelFit, Pose
 
 
@@ -16,6 +24,7 @@ def recover_pose(
     camera1: Camera,
     camera2: Camera,
     min_angle_deg: float = 2.0,
+    correct: bool = False,
 ) -> Pose | None:
     """Pose ``cam2_from_cam1`` and 3D points from an essential-matrix fit.
 
@@ -29,6 +38,9 @@ def recover_pose(
         camera1, camera2: cameras of image 1 and 2.
         min_angle_deg: points with a smaller triangulation angle are not ``valid`` (their depth is
             unreliable; COLMAP uses 1.5 degrees for two-view initialization, we default a bit higher).
+        correct: triangulate the inliers after the optimal correction of ``correct_matches`` (in
+            undistorted pixels under ``F = K2^-T E K1^-1``), the maximum-likelihood triangulation
+            under Gaussian pixel noise (Hartley & Sturm 1997); the pose itself is unchanged.
 
     Returns:
         Pose, or None when the fit has no model.
@@ -46,6 +58,11 @@ def recover_pose(
     else:
         R, t, in_front, _ = select_pose(np.array(fit.matrix), x1n, x2n)
         points3d = triangulate(R, t, x1n, x2n)
+    if correct and indices.size:
+        x1n, x2n = _corrected(R, t, x1n, x2n, camera1, camera2)
+        points3d = triangulate(R, t, x1n, x2n)
+        z1, z2 = depths(R, t, points3d)
+        in_front = np.isfinite(points3d).all(axis=1) & (z1 > 0) & (z2 > 0)
     angles = triangulation_angles_deg(R, t, points3d)  # 0 for points at infinity
     valid = in_front & (angles >= min_angle_deg)
     return Pose(
@@ -58,3 +75,14 @@ def recover_pose(
         valid=valid,
         min_angle_deg=float(min_angle_deg),
     )
+
+
+def _corrected(R, t, x1n, x2n, camera1: Camera, camera2: Camera) -> tuple[np.ndarray, np.ndarray]:
+    """Normalized rays after the optimal correction in undistorted pixels of each camera's K."""
+    from epipolar.estimation.correction import correct_matches
+
+    K1, K2 = np.asarray(camera1.K), np.asarray(camera2.K)
+    F = fundamental_from_pose(R, t, K1, K2)
+    p1, p2 = correct_matches(F, to_homogeneous(x1n) @ K1[:2].T, to_homogeneous(x2n) @ K2[:2].T)
+    back = lambda K, p: from_homogeneous(to_homogeneous(p) @ np.linalg.inv(K).T)  # noqa: E731
+    return back(K1, p1), back(K2, p2)
