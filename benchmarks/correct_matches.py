@@ -42,9 +42,14 @@ def run(noise: float) -> dict[str, float]:
         seconds += time.perf_counter() - tic
         Xc = triangulate(R, t, _normalized(K1, c1), _normalized(K2, c2))
         corrected.append(np.linalg.norm(Xc - noisy.points3d, axis=1) / depth)
-        moved.append(np.hypot(np.linalg.norm(c1 - noisy.pts1, axis=1), np.linalg.norm(c2 - noisy.pts2, axis=1)))
+        moved.append(
+            np.hypot(np.linalg.norm(c1 - noisy.pts1, axis=1), np.linalg.norm(c2 - noisy.pts2, axis=1))
+        )
         displaced.append(
-            np.hypot(np.linalg.norm(clean.pts1 - noisy.pts1, axis=1), np.linalg.norm(clean.pts2 - noisy.pts2, axis=1))
+            np.hypot(
+                np.linalg.norm(clean.pts1 - noisy.pts1, axis=1),
+                np.linalg.norm(clean.pts2 - noisy.pts2, axis=1),
+            )
         )
     lin, cor = np.concatenate(linear), np.concatenate(corrected)
     return {
@@ -60,13 +65,17 @@ def run(noise: float) -> dict[str, float]:
 
 
 def main() -> None:
-    print("| noise (px) | linear: median / p90 rel. 3D error (%) | corrected: median / p90 (%) "
-          "| points improved (%) | mean correction (px) | mean noise displacement (px) | correction us / match |")
+    print(
+        "| noise (px) | linear: median / p90 rel. 3D error (%) | corrected: median / p90 (%) "
+        "| points improved (%) | mean correction (px) | mean noise displacement (px) "
+        "| correction us / match |"
+    )
     print("|---|---|---|---|---|---|---|")
     for noise in NOISE_PX:
         r = run(noise)
         print(
-            f"| {noise:g} | {r['lin_med']:.3f} / {r['lin_p90']:.3f} | {r['cor_med']:.3f} / {r['cor_p90']:.3f} "
+            f"| {noise:g} | {r['lin_med']:.3f} / {r['lin_p90']:.3f} "
+            f"| {r['cor_med']:.3f} / {r['cor_p90']:.3f} "
             f"| {r['better']:.1f} | {r['moved']:.3f} | {r['noise']:.3f} | {r['us']:.2f} |"
         )
 

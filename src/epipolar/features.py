@@ -77,6 +77,7 @@ def detect(
     detector: str = "orb",
     max_features: int = 4000,
     scale: float | tuple[float, float] = 1.0,
+    mask: np.ndarray | None = None,
 ) -> Features:
     """Detect keypoints and compute descriptors on a grayscale image.
 
@@ -87,6 +88,8 @@ def detect(
         scale: the factor ``gray`` was resized by from the input image, one number or ``(sx, sy)``;
             keypoints are mapped back to input pixels with the pixel-centre convention
             ``x = (x' + 0.5) / sx - 0.5`` (and likewise y).
+        mask: optional (H, W) uint8 of ``gray``'s shape; keypoints only where it is non-zero
+            (``epipolar.io.masks.working_mask`` scales an input-resolution mask).
 
     Returns:
         Features with coordinates in input-image pixels.
@@ -95,11 +98,14 @@ def detect(
         raise InputError(f"detector: expected one of {sorted(DETECTORS)}, got {detector!r}")
     if gray.ndim != 2 or gray.dtype != np.uint8:
         raise InputError(f"gray: expected a (H, W) uint8 image, got {gray.shape} {gray.dtype}")
+    if mask is not None and (mask.shape != gray.shape or mask.dtype != np.uint8):
+        expected = f"a {gray.shape} uint8 array like gray"
+        raise InputError(f"mask: expected {expected}, got {mask.shape} {mask.dtype}")
     spec = DETECTORS[detector]
     if min(gray.shape) < 2:  # OpenCV's pyramids assert on 1-pixel-thin images; nothing to detect there
         return _no_features(detector)
     try:
-        keypoints, descriptors = spec.create(max_features).detectAndCompute(gray, None)
+        keypoints, descriptors = spec.create(max_features).detectAndCompute(gray, mask)
     except cv2.error as exc:
         raise BackendError(f"{detector} detection failed in OpenCV: {exc.err}") from None
     if descriptors is None or len(keypoints) == 0:

@@ -30,6 +30,7 @@ from epipolar.estimation.homography_pose import apply_plane_model
 from epipolar.estimation.pose_recovery import recover_pose
 from epipolar.features import detect, match
 from epipolar.io.images import image_size, load_image, to_gray
+from epipolar.io.masks import load_mask, working_mask
 from epipolar.results import Matches, ModelFit, TwoViewResult
 
 
@@ -42,6 +43,8 @@ def analyze(
     matches: Matches | tuple[np.ndarray, np.ndarray] | None = None,
     expected_pose: tuple[np.ndarray, np.ndarray] | None = None,
     retry: bool = False,
+    mask1: Any = None,
+    mask2: Any = None,
     options: AnalyzeOptions | None = None,
     preset: str | None = None,
     **overrides: Any,
@@ -59,6 +62,8 @@ def analyze(
         retry: when the verdict is not reliable and a failed check names an option change that may help
             (SIFT or more features, a looser threshold, cross-check), run once more with it; the better
             result is returned and ``diagnosis.attempts`` records both.
+        mask1, mask2: optional feature masks of image 1 / 2 (arrays or image files of the image's size,
+            non-zero = detect here), e.g. to leave out moving objects or a static overlay.
         options, preset: base options (an ``AnalyzeOptions`` or a preset name from ``config.PRESETS``).
         **overrides: any field of ``AnalyzeOptions`` or ``DiagnosisOptions`` (e.g. ``features="sift"``,
             ``threshold_px=2.0``, ``min_inlier_ratio=0.2``); unknown names raise ``OptionError``.
@@ -77,8 +82,9 @@ def analyze(
     cam1, cam2 = _cameras(camera1, camera2, image_size(img1), image_size(img2))
     timings["load"] = time.perf_counter() - tic
 
+    masks = (load_mask(mask1, "mask1", image_size(img1)), load_mask(mask2, "mask2", image_size(img2)))
     if matches is None:
-        found = _detect_and_match(img1, img2, opts, timings)
+        found = _detect_and_match(img1, img2, opts, timings, masks)
     else:
         found = matches if isinstance(matches, Matches) else Matches.from_points(*matches)
 
@@ -125,6 +131,7 @@ def analyze(
         "size1": list(image_size(img1)),
         "size2": list(image_size(img2)),
         "calibrated": cam1 is not None,
+        "masks": [m is not None for m in masks],
         "camera1": None if cam1 is None else cam1.to_dict(),
         "camera2": None if cam2 is None else cam2.to_dict(),
         "options": opts.to_dict(),
@@ -133,11 +140,15 @@ def analyze(
         inputs=inputs, matches=found, models=models, pose=pose, diagnosis=diagnosis, timings=timings
     )
     if retry:
-        result = _retry(result, image1, image2, camera1, camera2, matches, expected_pose, opts)
+        result = _retry(
+            result, image1, image2, camera1, camera2, matches, expected_pose, opts, (mask1, mask2)
+        )
     return result
 
 
-def _retry(result, image1, image2, camera1, camera2, matches, expected_pose, opts) -> TwoViewResult:
+def _retry(
+    result, image1, image2, camera1, camera2, matches, expected_pose, opts, masks=(None, None)
+) -> TwoViewResult:
     from dataclasses import replace
 
     from epipolar.diagnose.retry import better, retry_overrides
@@ -146,7 +157,16 @@ def _retry(result, image1, image2, camera1, camera2, matches, expected_pose, opt
     if result.verdict == "reliable" or change is None:
         return result
     second = analyze(
-        image1, image2, camera1, camera2, matches=matches, expected_pose=expected_pose, options=opts, **change
+        image1,
+        image2,
+        camera1,
+        camera2,
+        matches=matches,
+        expected_pose=expected_pose,
+        mask1=masks[0],
+        mask2=masks[1],
+        options=opts,
+        **change,
     )
     attempts = (result.diagnosis.summary(changes={}), second.diagnosis.summary(changes=change))
     chosen = second if better(result.diagnosis, second.diagnosis) else result
@@ -172,12 +192,15 @@ def _cameras(camera1, camera2, size1, size2) -> tuple[Camera | None, Camera | No
     return cam1, cam2
 
 
-def _detect_and_match(img1, img2, opts: AnalyzeOptions, timings: dict[str, float]) -> Matches:
+def _detect_and_match(
+    img1, img2, opts: AnalyzeOptions, timings: dict[str, float], masks=(None, None)
+) -> Matches:
     tic = time.perf_counter()
     features = []
-    for image in (img1, img2):
+    for image, mask in zip((img1, img2), masks, strict=True):
         gray, scale = working_gray(image, opts.max_image_side)
-        features.append(detect(gray, opts.features, opts.max_features, scale=scale))
+        mask = working_mask(mask, gray.shape)
+        features.append(detect(gray, opts.features, opts.max_features, scale=scale, mask=mask))
     timings["detection"] = time.perf_counter() - tic
     tic = time.perf_counter()
     found = match(features[0], features[1], ratio=opts.ratio, cross_check=opts.cross_check, top_k=opts.top_k)

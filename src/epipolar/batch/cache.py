@@ -112,24 +112,32 @@ class FeatureCache:
             Path(temp).unlink(missing_ok=True)
             raise
 
-    def features_of(self, path: str | Path) -> tuple[str, tuple[int, int], bool]:
+    def features_of(
+        self, path: str | Path, mask: str | Path | None = None
+    ) -> tuple[str, tuple[int, int], bool]:
         """Make sure the image's features are cached: ``(digest, (width, height), computed)``.
 
-        ``computed`` is True when this call ran the detector (a cache miss).
+        ``computed`` is True when this call ran the detector (a cache miss). With a ``mask`` file
+        (``epipolar.io.masks``) the key is the digest of both files' digests: another mask, other
+        features.
         """
         try:
             digest = file_digest(path)
         except OSError:
             load_image(path, "image")  # raises the loader's one-line ImageError (missing, unreadable)
             raise
+        if mask is not None:
+            digest = hashlib.sha256(f"{digest}:{file_digest(mask)}".encode()).hexdigest()
         cached = self.load(digest)
         if cached is not None:
             return digest, cached[1], False
+        from epipolar.io.masks import load_mask, working_mask
         from epipolar.twoview import working_gray  # the exact working image analyze() detects on
 
         image = load_image(path, "image")
-        gray, scale = working_gray(image, self.settings.max_image_side)
-        features = detect(gray, self.settings.detector, self.settings.max_features, scale=scale)
         size = image_size(image)
+        gray, scale = working_gray(image, self.settings.max_image_side)
+        use = working_mask(load_mask(mask, f"mask of {Path(path).name}", size), gray.shape)
+        features = detect(gray, self.settings.detector, self.settings.max_features, scale=scale, mask=use)
         self.store(digest, features, size)
         return digest, size, True

@@ -7,8 +7,9 @@ key appears twice. Only one process appends at a time (an exclusive ``flock`` on
 
 Row layout (JSON, no NaN): ``pair`` ("name1 name2"), ``image1``, ``image2``, ``status`` ("ok" or
 "error"), then for "ok" everything ``TwoViewResult.to_dict()`` gives (``verdict``, ``configuration``,
-``diagnosis``, ``matches``, ``models``, ``pose``, ``timings``, ``inputs``), for "error" ``error``
-(``type``, ``message``) and ``timings``.
+``diagnosis``, ``matches``, ``models``, ``pose``, ``timings``, ``inputs``) with ``pose.R`` (3x3 nested
+lists) and ``pose.t`` (3) of ``cam2_from_cam1`` when there is a pose, and ``colmap`` when the run keeps
+matches for a COLMAP export; for "error" ``error`` (``type``, ``message``) and ``timings``.
 """
 
 from __future__ import annotations
@@ -167,6 +168,9 @@ def table_columns(rows: list[dict[str, Any]]) -> dict[str, list[Any]]:
             "num_matches",
             "seconds",
             "reasons",
+            "pose.model",
+            "pose.R",
+            "pose.t",
         )
     }
     columns.update({f"metric.{name}": [] for name in metric_names})
@@ -184,6 +188,10 @@ def table_columns(rows: list[dict[str, Any]]) -> dict[str, list[Any]]:
         columns["num_matches"].append((row.get("matches") or {}).get("num_matches"))
         columns["seconds"].append((row.get("timings") or {}).get("total"))
         columns["reasons"].append(json.dumps(diagnosis["reasons"]) if "reasons" in diagnosis else None)
+        pose = row.get("pose") or {}
+        columns["pose.model"].append(pose.get("model"))
+        columns["pose.R"].append(pose.get("R"))
+        columns["pose.t"].append(pose.get("t"))
         for name in metric_names:
             columns[f"metric.{name}"].append(metrics.get(name))
     return columns
@@ -195,7 +203,12 @@ def export_parquet(rows: list[dict[str, Any]], path: str | Path) -> Path:
     import pyarrow.parquet as pq
 
     columns = table_columns(rows)
-    types = {"num_matches": pa.int64(), "seconds": pa.float64()}
+    types = {
+        "num_matches": pa.int64(),
+        "seconds": pa.float64(),
+        "pose.R": pa.list_(pa.list_(pa.float64(), 3), 3),  # row-major 3x3, cam2_from_cam1
+        "pose.t": pa.list_(pa.float64(), 3),
+    }
     arrays = {}
     for name, values in columns.items():
         if name.startswith("metric."):
@@ -218,6 +231,8 @@ def light_row(row: dict[str, Any]) -> dict[str, Any]:
     """What the summary and the Parquet table read of a row (not matches, models, inputs)."""
     keep = ("pair", "image1", "image2", "status", "verdict", "configuration", "error", "timings")
     out = {k: row[k] for k in keep if k in row}
+    if row.get("pose"):
+        out["pose"] = {k: row["pose"].get(k) for k in ("model", "R", "t")}
     if "diagnosis" in row:
         out["diagnosis"] = {k: v for k, v in row["diagnosis"].items() if k in ("metrics", "reasons")}
     if "matches" in row:

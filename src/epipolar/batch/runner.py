@@ -41,6 +41,7 @@ from epipolar.batch.tasks import (
 from epipolar.config import AnalyzeOptions
 from epipolar.errors import InputError
 from epipolar.io.images import DEFAULT_MAX_PIXELS, current_pixel_limit
+from epipolar.io.masks import mask_path
 
 EXECUTORS = ("dask", "processes")
 #: Dask configuration of the embedded cluster (scheduler in this process, workers started by nannies,
@@ -126,6 +127,8 @@ def run_batch(
     max_pixels: int | None = None,
     on_start: Callable[[int], None] | None = None,
     on_row: Callable[[dict[str, Any]], None] | None = None,
+    masks: str | Path | None = None,
+    keep_matches: bool = False,
 ) -> BatchStats:
     """Run every pair not yet in ``results_path`` and append one row per pair to it.
 
@@ -145,6 +148,9 @@ def run_batch(
         max_pixels: refuse images over this many pixels (default: the enclosing ``pixel_limit``).
         on_start: called with the number of pairs to run, before the first one.
         on_row: called with each row once it is durably written.
+        masks: a folder of feature masks, ``masks/<image stem>.png`` (absent: no mask for that image).
+        keep_matches: rows carry ``colmap`` (keypoint indices of the matches and inliers, F / E / H)
+            for ``epipolar.batch.colmap_export``.
     """
     if executor not in EXECUTORS:
         raise InputError(f"executor: expected one of {', '.join(EXECUTORS)}, got {executor!r}")
@@ -167,6 +173,8 @@ def run_batch(
     )
     cache = cache.resolve()
     cameras.check_covers(unique_images(pairs))
+    if masks is not None and not Path(masks).is_dir():
+        raise InputError(f"--masks: expected a folder of masks, got {masks}")
     settings = FeatureSettings.from_options(options)
     stats = BatchStats(total=len(pairs))
     fingerprint = settings_fingerprint(options, cameras)
@@ -181,7 +189,7 @@ def run_batch(
         if not todo:
             return stats
         limit = current_pixel_limit() if max_pixels is None else int(max_pixels)
-        job = _Job(root, cameras, options, settings, str(cache), max_in_flight, limit)
+        job = _Job(root, cameras, options, settings, str(cache), max_in_flight, limit, masks, keep_matches)
         if executor == "dask":
             events = _run_dask(job, todo, workers, scheduler, stats, client)
         else:
@@ -215,6 +223,8 @@ class _Job:
     cache: str
     max_in_flight: int | None = None
     max_pixels: int = DEFAULT_MAX_PIXELS
+    masks: str | Path | None = None
+    keep_matches: bool = False
 
     def window(self, workers: int) -> int:
         return self.max_in_flight or 4 * max(1, workers) + 8
@@ -224,7 +234,9 @@ class _Job:
         return max(1, min(4, pairs // (4 * max(1, workers))))
 
     def detect_args(self, name: str) -> tuple:
-        return (name, str(self.root / name), self.settings, self.cache, self.max_pixels)
+        mask = mask_path(self.masks, name)
+        mask = None if mask is None else str(mask.resolve())
+        return (name, str(self.root / name), self.settings, self.cache, self.max_pixels, mask)
 
     def pair_args(self, pair: Pair, detected1: Any, detected2: Any) -> tuple:
         return (
@@ -239,6 +251,7 @@ class _Job:
             self.options,
             self.cache,
             self.max_pixels,
+            self.keep_matches,
         )
 
 

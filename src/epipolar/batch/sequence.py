@@ -108,6 +108,7 @@ def chosen_entry(reference: str, frame: str, gap: int, row: dict[str, Any]) -> d
         "configuration": row["configuration"],
         "median_triangulation_angle_deg": metrics.get("median_triangulation_angle_deg"),
         "num_inliers": (row.get("models", {}).get("E") or {}).get("num_inliers"),
+        "pose": {k: (row.get("pose") or {}).get(k) for k in ("model", "R", "t")},
         "metrics": metrics,
     }
 

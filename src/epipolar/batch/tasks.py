@@ -15,6 +15,8 @@ import time
 import traceback
 from typing import Any
 
+import numpy as np
+
 from epipolar.batch.cache import FeatureCache, FeatureSettings
 from epipolar.camera import Camera
 from epipolar.config import AnalyzeOptions
@@ -65,15 +67,21 @@ def error_record(exc: BaseException) -> dict[str, str]:
 
 
 def detect_task(
-    name: str, path: str, settings: FeatureSettings, cache_root: str, max_pixels: int = DEFAULT_MAX_PIXELS
+    name: str,
+    path: str,
+    settings: FeatureSettings,
+    cache_root: str,
+    max_pixels: int = DEFAULT_MAX_PIXELS,
+    mask: str | None = None,
 ) -> dict[str, Any]:
-    """Cache one image's features. Returns ``{name, digest, size, computed, seconds, error, worker}``."""
+    """Cache one image's features (only where ``mask``, a mask file, is non-zero).
+    Returns ``{name, digest, size, computed, seconds, error, worker}``."""
     pin_threads()
     tic, cpu = time.perf_counter(), time.process_time()
     out: dict[str, Any] = {"name": name, "digest": None, "size": None, "computed": False, "error": None}
     try:
         with pixel_limit(max_pixels):  # the driver's --max-pixels, on whichever machine runs this
-            digest, size, computed = FeatureCache(cache_root, settings).features_of(path)
+            digest, size, computed = FeatureCache(cache_root, settings).features_of(path, mask)
         out.update(digest=digest, size=list(size), computed=computed)
     except Exception as exc:  # one bad image must not stop the batch: its pairs get error rows
         out["error"] = error_record(exc)
@@ -105,10 +113,12 @@ def pair_task(
     options: AnalyzeOptions,
     cache_root: str,
     max_pixels: int = DEFAULT_MAX_PIXELS,
+    keep_matches: bool = False,
 ) -> tuple[dict[str, Any], dict[str, Any]]:
     """Analyze one pair from cached features. Returns ``(row, worker stats)``; never raises.
 
     ``max_pixels`` is the driver's --max-pixels: the images are opened here, on the worker.
+    ``keep_matches`` adds ``row["colmap"]`` (``pair_geometry_record``) for a COLMAP export.
     """
     from epipolar.features import match
     from epipolar.twoview import analyze
@@ -149,12 +159,32 @@ def pair_task(
             )
         row: dict[str, Any] = {"pair": f"{name1} {name2}", "image1": name1, "image2": name2, "status": "ok"}
         row.update(result.to_dict())
+        if result.pose is not None:
+            row["pose"].update(R=result.pose.R.tolist(), t=result.pose.t.tolist())
+        if keep_matches:
+            row["colmap"] = pair_geometry_record(result, detected1["digest"], detected2["digest"])
         row["timings"] = dict(
             row["timings"], features=loaded - tic, matching=matched - loaded, total=time.perf_counter() - tic
         )
         return row, worker_stats(cpu)
     except Exception as exc:  # the row records the failure; the batch goes on
         return error_row(name1, name2, error_record(exc), time.perf_counter() - tic), worker_stats(cpu)
+
+
+def pair_geometry_record(result: Any, digest1: str, digest2: str) -> dict[str, Any]:
+    """What a COLMAP export needs of a pair: both images' feature-cache digests, the putative matches'
+    keypoint indices, the primary model's (E, else F) inlier indices and the F / E / H matrices."""
+    primary = result.models.get("E") or result.models.get("F")
+    indices = np.asarray(result.matches.indices)
+    inliers = indices[np.asarray(primary.inliers)] if primary is not None and primary.ok else indices[:0]
+    return {
+        "digests": [digest1, digest2],
+        "matches": indices.tolist(),
+        "inliers": inliers.tolist(),
+        "F": None if result.F is None else np.asarray(result.F).tolist(),
+        "E": None if result.E is None else np.asarray(result.E).tolist(),
+        "H": None if result.H is None else np.asarray(result.H).tolist(),
+    }
 
 
 def pairs_task(arguments: list[tuple]) -> list[tuple[dict[str, Any], dict[str, Any]]]:

@@ -18,6 +18,8 @@ from epipolar.cli.common import (
     FeaturesOption,
     K2Option,
     KOption,
+    Mask1Option,
+    Mask2Option,
     MaxFeaturesOption,
     MaxPixelsOption,
     MaxSideOption,
@@ -65,9 +67,19 @@ def analyze(
         typer.Option(help="When not reliable, retry once with the option change the failed checks suggest."),
     ] = False,
     max_pixels: MaxPixelsOption = 100_000_000,
+    mask1: Mask1Option = None,
+    mask2: Mask2Option = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No summary.")] = False,
     report: Annotated[str | None, typer.Option("--report", help="Also write the HTML report here.")] = None,
     figures: FiguresOption = None,
+    matches_from: Annotated[
+        Path | None,
+        typer.Option(
+            "--matches-from",
+            help="Read this pair's matches from a COLMAP database (verified ones when present) "
+            "instead of detecting.",
+        ),
+    ] = None,
 ) -> None:
     """Match two images, estimate F / E / H and the pose, and judge whether to trust them.
 
@@ -92,7 +104,22 @@ def analyze(
         backend=backend,
         seed=seed,
     )
-    result = run(str(image1), str(image2), cam1, cam2, options=options, retry=retry)
+    matches = None
+    if matches_from is not None:
+        from epipolar.io.colmap_db import read_pair_matches
+
+        matches = read_pair_matches(matches_from, image1.name, image2.name)
+    result = run(
+        str(image1),
+        str(image2),
+        cam1,
+        cam2,
+        options=options,
+        retry=retry,
+        matches=matches,
+        mask1=mask1,
+        mask2=mask2,
+    )
     if json_out is not None:
         write_json(result.to_dict(include_matrices=matrices), json_out)
     if not quiet:

@@ -183,6 +183,18 @@ def batch(
     workers: WorkersOption = None,
     scheduler: SchedulerOption = None,
     parquet: Annotated[Path | None, typer.Option(help="Also export the results table as Parquet.")] = None,
+    masks: Annotated[
+        Path | None,
+        typer.Option(
+            help="Folder of feature masks: MASKS/<image stem>.png (non-zero = detect; absent = none)."
+        ),
+    ] = None,
+    colmap: Annotated[
+        Path | None,
+        typer.Option(
+            "--colmap", help="Also write a COLMAP database (keypoints, matches, verified geometries) here."
+        ),
+    ] = None,
     retry_errors: Annotated[bool, typer.Option(help="Run the pairs whose row is an error again.")] = False,
     fail_on: Annotated[FailOn, typer.Option(help="Rows that make the exit code 1.")] = FailOn.error,
     features: FeaturesOption = None,
@@ -208,6 +220,9 @@ def batch(
 
     check_writable(str(output), "--output")
     check_writable(None if parquet is None else str(parquet), "--parquet")
+    if colmap is not None and colmap.exists():
+        raise InputError(f"--colmap: {colmap} exists; COLMAP databases are written new, remove it first")
+    check_writable(None if colmap is None else str(colmap), "--colmap")
     if cameras is not None and (camera is not None or K is not None):
         raise InputError("--cameras, --camera / --K: give a camera map or one camera, not both")
     pair_list = read_pairs(pairs)
@@ -240,8 +255,12 @@ def batch(
             retry_errors=retry_errors,
             on_start=reporter.start,
             on_row=reporter.row,
+            masks=masks,
+            keep_matches=colmap is not None,
         )
     wanted = {pair.key for pair in pair_list}
+    if colmap is not None:
+        _export_colmap(output, wanted, colmap, cache, options, camera_set, quiet)
     rows = [light_row(row) for row in iter_rows(output) if row["pair"] in wanted]
     if parquet is not None:
         export_parquet(rows, parquet)
@@ -250,6 +269,21 @@ def batch(
     gate = _GATE[fail_on.value]
     tripped = any((row.get("verdict") if row.get("status") == "ok" else None) in gate for row in rows)
     raise typer.Exit(EXIT_GATE if tripped else EXIT_RELIABLE)
+
+
+def _export_colmap(output: Path, wanted: set[str], db: Path, cache, options, camera_set, quiet: bool) -> None:
+    from epipolar.batch import iter_rows
+    from epipolar.batch.cache import FeatureSettings
+    from epipolar.batch.colmap_export import export_colmap
+
+    cache_root = cache if cache is not None else output.with_name(output.name + ".features")
+    rows = (row for row in iter_rows(output) if row["pair"] in wanted)
+    counts = export_colmap(rows, db, cache_root, FeatureSettings.from_options(options), camera_set)
+    if not quiet:
+        stderr.print(
+            f"COLMAP database {db}: {counts['images']} images, {counts['pairs']} pairs, "
+            f"{counts['verified']} verified, {counts['skipped']} rows without matches skipped"
+        )
 
 
 @app.command()

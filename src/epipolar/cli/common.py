@@ -225,3 +225,13 @@ ThresholdOption = Annotated[float | None, typer.Option(help="Inlier threshold, p
 BackendOption = Annotated[BackendName | None, typer.Option(help="Robust estimator.")]
 PresetOption = Annotated[PresetName | None, typer.Option(help="Named option preset.")]
 SeedOption = Annotated[int | None, typer.Option(help="RANSAC seed.")]
+
+
+Mask1Option = Annotated[
+    Path | None,
+    typer.Option("--mask1", help="Feature mask of image 1 (an image of its size; non-zero = detect here)."),
+]
+Mask2Option = Annotated[
+    Path | None,
+    typer.Option("--mask2", help="Feature mask of image 2 (an image of its size; non-zero = detect here)."),
+]

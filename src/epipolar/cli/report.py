@@ -18,6 +18,8 @@ from epipolar.cli.common import (
     FeaturesOption,
     K2Option,
     KOption,
+    Mask1Option,
+    Mask2Option,
     MaxFeaturesOption,
     MaxPixelsOption,
     MaxSideOption,
@@ -57,6 +59,8 @@ def report(
     seed: SeedOption = None,
     figures: FiguresOption = None,
     max_pixels: MaxPixelsOption = 100_000_000,
+    mask1: Mask1Option = None,
+    mask2: Mask2Option = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No summary.")] = False,
 ) -> None:
     """Analyze two images and write one self-contained interactive HTML report.
@@ -83,7 +87,7 @@ def report(
         backend=backend,
         seed=seed,
     )
-    result = run(str(image1), str(image2), cam1, cam2, options=options)
+    result = run(str(image1), str(image2), cam1, cam2, options=options, mask1=mask1, mask2=mask2)
     console = Console()
     if not quiet:
         print_summary(result, console)

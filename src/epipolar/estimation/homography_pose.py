@@ -148,8 +148,9 @@ def h_pose_agreement(
     sigma = max((s for s in stds if s is not None), default=None)
     best = min(a.angle_to_e_deg for a in alternatives)
     if sigma is None or sigma > opts.max_translation_std_deg:
+        shown = "unknown" if sigma is None else f"{sigma:.2f} deg"
         text = (
-            f"Skipped: the E pose's standard deviation ({'unknown' if sigma is None else f'{sigma:.2f} deg'}) "
+            f"Skipped: the E pose's standard deviation ({shown}) "
             f"is above {opts.max_translation_std_deg:g} deg, too loose to compare with the "
             f"{len(alternatives)} homography solution(s) (nearest {best:.2f} deg)."
         )
@@ -227,10 +228,14 @@ def apply_plane_model(
     if camera1 is None or camera2 is None or fit is None or not dominant_plane(diagnosis):
         return pose, diagnosis
     rotation_only = diagnosis.configuration == "panoramic"
-    alternatives = with_angles(plane_poses(fit, matches.pts1, matches.pts2, camera1, camera2), pose, rotation_only)
+    alternatives = with_angles(
+        plane_poses(fit, matches.pts1, matches.pts2, camera1, camera2), pose, rotation_only
+    )
     reason = h_pose_agreement(alternatives, diagnosis.metrics, pose is not None, opts)
     if reason.passed is not True and len(alternatives) == 1 and not rotation_only:
-        pose = pose_from_plane(alternatives[0], fit, matches.pts1, matches.pts2, camera1, camera2, min_angle_deg)
+        pose = pose_from_plane(
+            alternatives[0], fit, matches.pts1, matches.pts2, camera1, camera2, min_angle_deg
+        )
         reason = replace(reason, message=reason.message + " The pose is taken from H (the one solution).")
     if pose is not None:
         pose = replace(pose, alternatives=alternatives)
