@@ -46,10 +46,16 @@ def render(result: TwoViewResult) -> Group:
     parts = [Panel(banner, expand=False), checks]
     if result.pose is not None:
         R, t = result.pose.R, result.pose.t
-        pose = Table(title="pose cam2_from_cam1 (|t| = 1, scale unknown)", show_header=False)
+        pose = Table(
+            title=f"pose cam2_from_cam1 (|t| = 1, scale unknown), from {result.pose.model}", show_header=False
+        )
         pose.add_row("R", "\n".join("  ".join(f"{v:+.5f}" for v in row) for row in R))
         pose.add_row("t", "  ".join(f"{v:+.5f}" for v in t))
         pose.add_row("points", f"{result.pose.num_valid} valid of {len(result.pose.points3d)} triangulated")
+        for k, alt in enumerate(result.pose.alternatives, start=1):
+            angle = "" if alt.angle_to_e_deg is None else f", {alt.angle_to_e_deg:.2f} deg from the E pose"
+            text = "  ".join(f"{v:+.5f}" for v in alt.t) + f"  (support {alt.support}{angle})"
+            pose.add_row(f"H solution {k}: t", text)
         parts.append(pose)
     for k, attempt in enumerate(d.attempts, 1):
         changes = ", ".join(f"{key}={value!r}" for key, value in attempt["changes"].items()) or "as given"

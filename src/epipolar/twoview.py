@@ -82,6 +82,8 @@ def analyze(
     cam1, cam2 = _cameras(camera1, camera2, image_size(img1), image_size(img2))
     timings["load"] = time.perf_counter() - tic
 
+    if matches is not None and (mask1 is not None or mask2 is not None):
+        raise InputError("mask1, mask2: masks restrict detection; expected no masks with given matches")
     masks = (load_mask(mask1, "mask1", image_size(img1)), load_mask(mask2, "mask2", image_size(img2)))
     if matches is None:
         found = _detect_and_match(img1, img2, opts, timings, masks)

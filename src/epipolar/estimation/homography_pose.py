@@ -47,7 +47,12 @@ ACTION = (
 
 
 def plane_poses(
-    fit: ModelFit, pts1: np.ndarray, pts2: np.ndarray, camera1: Camera, camera2: Camera
+    fit: ModelFit,
+    pts1: np.ndarray,
+    pts2: np.ndarray,
+    camera1: Camera,
+    camera2: Camera,
+    min_share: float = DiagnosisOptions().min_in_front_share,
 ) -> tuple[PlanePose, ...]:
     """The physically possible decompositions of a homography fit, best supported first.
 
@@ -55,11 +60,14 @@ def plane_poses(
         fit: ModelFit of kind "H" (pixels of image 1 to image 2).
         pts1, pts2: (N, 2) pixel points the fit was computed on.
         camera1, camera2: the cameras (distortion is removed before decomposing).
+        min_share: share of the H inliers that must lie on the plane in front of both cameras (the
+            cheirality check's ``min_in_front_share``: the few wrong matches H keeps may fail it, the
+            true motion's points may not).
 
     Returns:
-        Zero, one or two ``PlanePose`` (``cam2_from_cam1``); a solution survives when most H inliers
-        (more than half, as the cheirality check's "a majority behind means the pose is wrong") lie on
-        the plane in front of both cameras and camera 2 sees the plane's front (``d2 > 0``).
+        Zero, one or two ``PlanePose`` (``cam2_from_cam1``); a solution survives when at least
+        ``min_share`` of the H inliers lie on the plane in front of both cameras and camera 2 sees the
+        plane's front (``d2 > 0``).
     """
     if not fit.ok or fit.matrix is None:
         return ()
@@ -79,7 +87,7 @@ def plane_poses(
     for k in range(count):
         R, t, n = rotations[k], translations[k].reshape(3), normals[k].reshape(3)
         support = _visible_support(R, t, n, x1)
-        if support * 2 > rows.size and 1.0 + (R @ n) @ t > 0:
+        if support >= min_share * rows.size and 1.0 + (R @ n) @ t > 0:
             norm = float(np.linalg.norm(t))
             unit = t / norm if norm > 0 else np.zeros(3)
             survivors.append(PlanePose(R, unit, n / np.linalg.norm(n), norm, support))
@@ -228,9 +236,8 @@ def apply_plane_model(
     if camera1 is None or camera2 is None or fit is None or not dominant_plane(diagnosis):
         return pose, diagnosis
     rotation_only = diagnosis.configuration == "panoramic"
-    alternatives = with_angles(
-        plane_poses(fit, matches.pts1, matches.pts2, camera1, camera2), pose, rotation_only
-    )
+    found = plane_poses(fit, matches.pts1, matches.pts2, camera1, camera2, opts.min_in_front_share)
+    alternatives = with_angles(found, pose, rotation_only)
     reason = h_pose_agreement(alternatives, diagnosis.metrics, pose is not None, opts)
     if reason.passed is not True and len(alternatives) == 1 and not rotation_only:
         pose = pose_from_plane(

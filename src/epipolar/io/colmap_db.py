@@ -134,8 +134,8 @@ def _blob(array: np.ndarray, dtype: str) -> bytes:
 def _quaternion(R: np.ndarray) -> np.ndarray:
     """(w, x, y, z) of a rotation matrix, w >= 0: the eigenvector of the largest eigenvalue of
     Bar-Itzhack's symmetric 4x4 matrix (J. Guidance 2000), stable for every rotation angle."""
-    R = np.asarray(R, dtype=np.float64)
-    (xx, xy, xz), (yx, yy, yz), (zx, zy, zz) = R
+    # The matrix is written for the transposed (frame) rotation; R.T gives the rotation's own q.
+    (xx, xy, xz), (yx, yy, yz), (zx, zy, zz) = np.asarray(R, dtype=np.float64).T
     M = (
         np.array(
             [
