@@ -5,7 +5,8 @@ f = 800 px, 10 deg rotation, baseline 1, depths 4-12), 20 seeds x 300 points per
 ground-truth pose (so only triangulation differs). Each noisy match is triangulated linearly (DLT)
 as given (the anchor) and after the correction under the true F. Reported: median and 90th
 percentile of the 3D error relative to the point's depth, the share of points whose error dropped,
-and the mean pixel distance the correction moved a match (against the noise's own displacement).
+the mean pixel distance the correction moved a match (against the noise's own displacement), and the
+cost per match of the correction beside the DLT triangulation's, timed in the same run.
 
     .venv/bin/python benchmarks/correct_matches.py
 """
@@ -29,13 +30,15 @@ def _normalized(K: np.ndarray, pts: np.ndarray) -> np.ndarray:
 
 
 def run(noise: float) -> dict[str, float]:
-    linear, corrected, moved, displaced, seconds = [], [], [], [], 0.0
+    linear, corrected, moved, displaced, seconds, dlt_seconds = [], [], [], [], 0.0, 0.0
     for seed in SEEDS:
         clean = make_scene(seed, n_points=300)
         noisy = make_scene(seed, n_points=300, noise_px=noise)
         K1, K2, R, t = noisy.K1, noisy.K2, noisy.R, noisy.t * noisy.baseline
         depth = noisy.points3d[:, 2]
+        tic = time.perf_counter()
         X = triangulate(R, t, _normalized(K1, noisy.pts1), _normalized(K2, noisy.pts2))
+        dlt_seconds += time.perf_counter() - tic
         linear.append(np.linalg.norm(X - noisy.points3d, axis=1) / depth)
         tic = time.perf_counter()
         c1, c2 = epipolar.correct_matches(noisy.F, noisy.pts1, noisy.pts2)
@@ -61,6 +64,7 @@ def run(noise: float) -> dict[str, float]:
         "moved": float(np.mean(np.concatenate(moved))),
         "noise": float(np.mean(np.concatenate(displaced))),
         "us": 1e6 * seconds / lin.size,
+        "dlt_us": 1e6 * dlt_seconds / lin.size,
     }
 
 
@@ -68,7 +72,7 @@ def main() -> None:
     print(
         "| noise (px) | linear: median / p90 rel. 3D error (%) | corrected: median / p90 (%) "
         "| points improved (%) | mean correction (px) | mean noise displacement (px) "
-        "| correction us / match |"
+        "| correction us / match (DLT us / match, the anchor) |"
     )
     print("|---|---|---|---|---|---|---|")
     for noise in NOISE_PX:
@@ -76,7 +80,7 @@ def main() -> None:
         print(
             f"| {noise:g} | {r['lin_med']:.3f} / {r['lin_p90']:.3f} "
             f"| {r['cor_med']:.3f} / {r['cor_p90']:.3f} "
-            f"| {r['better']:.1f} | {r['moved']:.3f} | {r['noise']:.3f} | {r['us']:.2f} |"
+            f"| {r['better']:.1f} | {r['moved']:.3f} | {r['noise']:.3f} | {r['us']:.1f} ({r['dlt_us']:.1f}) |"
         )
 
 
