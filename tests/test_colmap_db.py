@@ -253,3 +253,31 @@ def test_cli_colmap_refuses_an_existing_database(tmp_path):
         cwd=tmp_path,
     )
     assert proc.returncode == 2
+
+
+def test_pose_columns_in_rows_parquet_and_sequence_entries(tmp_path):
+    import pyarrow.parquet as pq
+
+    from epipolar.batch.results import export_parquet, light_row
+    from epipolar.batch.sequence import chosen_entry
+
+    R = np.eye(3).tolist()
+    ok = {
+        "pair": "a b",
+        "image1": "a",
+        "image2": "b",
+        "status": "ok",
+        "verdict": "reliable",
+        "configuration": "calibrated",
+        "diagnosis": {"metrics": {"x": 1.0}, "reasons": []},
+        "matches": {"num_matches": 10},
+        "timings": {"total": 0.1},
+        "pose": {"model": "E", "R": R, "t": [1.0, 0.0, 0.0], "num_points": 3},
+    }
+    uncalibrated = dict(ok, pair="a c", image2="c", pose=None)
+    export_parquet([light_row(ok), light_row(uncalibrated)], tmp_path / "t.parquet")
+    table = pq.read_table(tmp_path / "t.parquet").to_pydict()
+    assert table["pose.R"] == [R, None] and table["pose.t"] == [[1.0, 0.0, 0.0], None]
+    assert table["pose.model"] == ["E", None]
+    entry = chosen_entry("a", "b", 1, ok)
+    assert entry["pose"] == {"model": "E", "R": R, "t": [1.0, 0.0, 0.0]}

@@ -174,3 +174,20 @@ def test_real_chessboard_pairs_have_an_h_solution_within_2_deg(shared_data, i, j
     assert result.pose.alternatives
     errors = [_pose_error(a.R, a.t, R_gt, t_gt) for a in result.pose.alternatives]
     assert min(errors) < 2.0
+
+
+def test_report_and_summary_show_the_model_and_the_alternatives(tmp_path):
+    from rich.console import Console
+
+    from epipolar.report import write_report
+    from epipolar.summary import print_summary
+
+    pair = render_pair(planar=True, seed=2)
+    result = epipolar.analyze(pair.image1, pair.image2, pair.K)
+    html = write_report(tmp_path / "r.html", result, pair.image1, pair.image2).read_text()
+    assert f"from {result.pose.model}" in html and "homography solutions" in html
+    assert html.count('<tr><td class="num">') >= len(result.pose.alternatives)
+    console = Console(record=True, width=160)
+    print_summary(result, console)
+    text = console.export_text()
+    assert f"from {result.pose.model}" in text and "H solution 1" in text and "h_pose_agreement" in text

@@ -96,3 +96,39 @@ def test_cache_key_includes_the_mask(tmp_path, rendered_pair):
     assert features.pts[:, 0].max() < 400 + 1 and cache.load(plain)[0].pts[:, 0].max() > 400
     cv2.imwrite(str(masks / "a.png"), np.full((600, 800), 255, np.uint8))  # another mask, another entry
     assert cache.features_of(image, masks / "a.png")[0] not in (plain, masked)
+
+
+def test_batch_masks_folder_reaches_the_detector(tmp_path, rendered_pair):
+    from epipolar.batch import read_rows
+    from epipolar.batch.pairs import Pair
+    from epipolar.batch.runner import run_batch
+
+    images = tmp_path / "images"
+    images.mkdir()
+    cv2.imwrite(str(images / "a.png"), rendered_pair.image1)
+    cv2.imwrite(str(images / "b.png"), rendered_pair.image2)
+    masks = tmp_path / "masks"
+    masks.mkdir()
+    cv2.imwrite(str(masks / "a.png"), _left_half(rendered_pair.image1) * 255)  # b.png: no mask
+    out = tmp_path / "rows.jsonl"
+    run_batch(
+        [Pair("a.png", "b.png")], images, out, executor="processes", workers=1, masks=masks, keep_matches=True
+    )
+    row = read_rows(out)[0]
+    assert row["status"] == "ok", row
+    cache = FeatureCache(
+        tmp_path / "rows.jsonl.features", FeatureSettings.from_options(epipolar.AnalyzeOptions())
+    )
+    digest1, digest2 = row["colmap"]["digests"]
+    pts1, pts2 = cache.load(digest1)[0].pts, cache.load(digest2)[0].pts
+    assert pts1[:, 0].max() < 400 + 1 and pts2[:, 0].max() > 400
+    indices = np.asarray(row["colmap"]["matches"])
+    assert len(indices) > 20 and pts1[indices[:, 0], 0].max() < 401
+    with pytest.raises(InputError, match="--masks: expected a folder"):
+        run_batch(
+            [Pair("a.png", "b.png")],
+            images,
+            tmp_path / "x.jsonl",
+            executor="processes",
+            masks=tmp_path / "no",
+        )

@@ -119,10 +119,10 @@ def _euclidean_homography(H, x1, x2, camera1: Camera, camera2: Camera) -> np.nda
 def _visible_support(R: np.ndarray, t: np.ndarray, n: np.ndarray, x1: np.ndarray) -> int:
     """Rays of camera 1 that hit the plane ``n^T X = 1`` in front of camera 1 and of camera 2."""
     nx = x1 @ n
-    with np.errstate(divide="ignore", invalid="ignore"):
-        X1 = x1 / nx[:, None]  # on the plane, depth 1 / (n^T x1)
+    front = nx > 0
+    X1 = x1[front] / nx[front, None]  # on the plane, depth 1 / (n^T x1)
     z2 = (X1 @ R.T + t)[:, 2]
-    return int(np.count_nonzero((nx > 0) & (z2 > 0)))
+    return int(np.count_nonzero(z2 > 0))
 
 
 def with_angles(alternatives: tuple[PlanePose, ...], pose: Pose | None, rotation_only: bool):
