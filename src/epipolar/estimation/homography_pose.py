@@ -20,14 +20,8 @@ import numpy as np
 
 from epipolar.camera import Camera
 from epipolar.config import DiagnosisOptions
-from epipolar.geometry import (
-    depths,
-    rotation_error_deg,
-    to_homogeneous,
-    translation_error_deg,
-    triangulate,
-    triangulation_angles_deg,
-)
+from epipolar.estimation.pose_recovery import pose_from_rays
+from epipolar.geometry import rotation_error_deg, to_homogeneous, translation_error_deg
 from epipolar.results import Diagnosis, Matches, ModelFit, PlanePose, Pose, Reason
 
 #: Configurations in which the diagnosis found a dominant plane (or a rotation, H = K2 R K1^-1).
@@ -189,22 +183,7 @@ def pose_from_plane(
     """A ``Pose`` (``model == "H"``) from one homography solution, triangulating the H inliers."""
     indices = np.flatnonzero(fit.inliers)
     x1n, x2n = camera1.normalize(pts1[indices]), camera2.normalize(pts2[indices])
-    R, t = np.array(alt.R), np.array(alt.t)
-    points3d = triangulate(R, t, x1n, x2n)
-    z1, z2 = depths(R, t, points3d)
-    in_front = np.isfinite(points3d).all(axis=1) & (z1 > 0) & (z2 > 0)
-    angles = triangulation_angles_deg(R, t, points3d)
-    return Pose(
-        R=R,
-        t=t,
-        point_indices=indices,
-        points3d=points3d,
-        in_front=in_front,
-        angles_deg=angles,
-        valid=in_front & (angles >= min_angle_deg),
-        min_angle_deg=float(min_angle_deg),
-        model="H",
-    )
+    return pose_from_rays(np.array(alt.R), np.array(alt.t), indices, x1n, x2n, min_angle_deg, model="H")
 
 
 def dominant_plane(diagnosis: Diagnosis) -> bool:

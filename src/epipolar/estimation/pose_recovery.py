@@ -52,19 +52,29 @@ def recover_pose(
     x2n = camera2.normalize(pts2[indices])
     if fit.R is not None and fit.t is not None:
         R, t = np.array(fit.R), np.array(fit.t)
-        points3d = triangulate(R, t, x1n, x2n)
-        z1, z2 = depths(R, t, points3d)
-        in_front = np.isfinite(points3d).all(axis=1) & (z1 > 0) & (z2 > 0)
     else:
-        R, t, in_front, _ = select_pose(np.array(fit.matrix), x1n, x2n)
-        points3d = triangulate(R, t, x1n, x2n)
+        R, t, _, _ = select_pose(np.array(fit.matrix), x1n, x2n)
     if correct and indices.size:
         x1n, x2n = _corrected(R, t, x1n, x2n, camera1, camera2)
-        points3d = triangulate(R, t, x1n, x2n)
-        z1, z2 = depths(R, t, points3d)
+    return pose_from_rays(R, t, indices, x1n, x2n, min_angle_deg)
+
+
+def pose_from_rays(
+    R: np.ndarray,
+    t: np.ndarray,
+    indices: np.ndarray,
+    x1n: np.ndarray,
+    x2n: np.ndarray,
+    min_angle_deg: float,
+    model: str = "E",
+) -> Pose:
+    """A ``Pose`` ``cam2_from_cam1`` with the rays ``x1n``, ``x2n`` ((M, 2) normalized, the matches
+    ``indices``) triangulated, their cheirality and triangulation angles."""
+    points3d = triangulate(R, t, x1n, x2n)
+    z1, z2 = depths(R, t, points3d)
+    with np.errstate(invalid="ignore"):
         in_front = np.isfinite(points3d).all(axis=1) & (z1 > 0) & (z2 > 0)
     angles = triangulation_angles_deg(R, t, points3d)  # 0 for points at infinity
-    valid = in_front & (angles >= min_angle_deg)
     return Pose(
         R=R,
         t=t,
@@ -72,8 +82,9 @@ def recover_pose(
         points3d=points3d,
         in_front=in_front,
         angles_deg=angles,
-        valid=valid,
+        valid=in_front & (angles >= min_angle_deg),
         min_angle_deg=float(min_angle_deg),
+        model=model,
     )
 
 
