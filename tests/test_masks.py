@@ -124,6 +124,8 @@ def test_batch_masks_folder_reaches_the_detector(tmp_path, rendered_pair):
     assert pts1[:, 0].max() < 400 + 1 and pts2[:, 0].max() > 400
     indices = np.asarray(row["colmap"]["matches"])
     assert len(indices) > 20 and pts1[indices[:, 0], 0].max() < 401
+    with pytest.raises(InputError, match="other options"):  # resuming without the masks: stale rows
+        run_batch([Pair("a.png", "b.png")], images, out, executor="processes", workers=1)
     with pytest.raises(InputError, match="--masks: expected a folder"):
         run_batch(
             [Pair("a.png", "b.png")],

@@ -177,7 +177,7 @@ def run_batch(
         raise InputError(f"--masks: expected a folder of masks, got {masks}")
     settings = FeatureSettings.from_options(options)
     stats = BatchStats(total=len(pairs))
-    fingerprint = settings_fingerprint(options, cameras)
+    fingerprint = settings_fingerprint(options, cameras, masks)
     with ResultsLog(results_path, retry_errors=retry_errors) as log:
         stats.truncated = log.truncated
         _refuse_other_settings(log, pairs, fingerprint, results_path)
@@ -281,8 +281,8 @@ def _single_thread_env() -> Iterator[None]:
                 os.environ.pop(name, None)
 
 
-def settings_fingerprint(options: AnalyzeOptions, cameras: CameraSet) -> str:
-    """16 hex digits naming the analysis options and cameras a row was made with.
+def settings_fingerprint(options: AnalyzeOptions, cameras: CameraSet, masks: str | Path | None = None) -> str:
+    """16 hex digits naming the analysis options and cameras (and the masks folder) a row was made with.
 
     Resuming skips the pairs already in the results file; a row made with other options or
     cameras would then be silently stale, so every row carries this and a mismatch is refused.
@@ -296,6 +296,8 @@ def settings_fingerprint(options: AnalyzeOptions, cameras: CameraSet) -> str:
         "default_camera": camera(cameras.default),
         "cameras": {name: camera(c) for name, c in sorted(cameras.per_image.items())},
     }
+    if masks is not None:  # only then: the fingerprints of runs without masks stay what they were
+        described["masks"] = str(Path(masks).resolve())
     text = json.dumps(described, sort_keys=True, default=str)
     return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
 
