@@ -87,6 +87,8 @@ def test_round_trip_through_our_reader(tmp_path, swap):
     # float32 blobs: ~1e-4 px at 1000 px.
     assert np.abs(verified.pts1 - scene.pts1[:100]).max() < 1e-3
     assert np.abs(verified.pts2 - scene.pts2[:100]).max() < 1e-3
+    by_path = read_pair_matches(db, "/data/frames/a.png", "frames/b.png")
+    assert np.array_equal(by_path.pts1, verified.pts1)
     putative = read_pair_matches(db, "a.png", "b.png", verified=False)
     assert len(putative) == 120
     backwards = read_pair_matches(db, "b.png", "a.png")

@@ -108,7 +108,7 @@ def analyze(
     if matches_from is not None:
         from epipolar.io.colmap_db import read_pair_matches
 
-        matches = read_pair_matches(matches_from, image1.name, image2.name)
+        matches = read_pair_matches(matches_from, str(image1), str(image2))
     result = run(
         str(image1),
         str(image2),

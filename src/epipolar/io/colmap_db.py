@@ -274,7 +274,8 @@ def read_pair_matches(path: str | Path, name1: str, name2: str, verified: bool =
 
     Args:
         path: the database file.
-        name1, name2: image names as stored in its ``images`` table (``analyze`` passes file names).
+        name1, name2: image names as stored in its ``images`` table, or paths ending in them
+            (``analyze --matches-from`` passes the image paths as given).
         verified: take ``two_view_geometries`` (the verified inliers) when the pair has them, else
             the putative ``matches``.
 
@@ -293,12 +294,7 @@ def read_pair_matches(path: str | Path, name1: str, name2: str, verified: bool =
 
 
 def _read_pair(connection, source: Path, name1: str, name2: str, verified: bool) -> Matches:
-    ids = []
-    for name in (name1, name2):
-        row = connection.execute("SELECT image_id FROM images WHERE name = ?", (name,)).fetchone()
-        if row is None:
-            raise InputError(f"--matches-from: image {name!r} is not in {source}")
-        ids.append(int(row[0]))
+    ids = [_image_id(connection, source, name) for name in (name1, name2)]
     keypoints = [_keypoints(connection, image_id) for image_id in ids]
     key = pair_id(*ids)
     row, matcher = None, "colmap"
@@ -332,6 +328,18 @@ def _read_pair(connection, source: Path, name1: str, name2: str, verified: bool)
         matcher=matcher,
         counts={"matches": n},
     )
+
+
+def _image_id(connection, source: Path, name: str) -> int:
+    """The id of an image by its stored name: the longest trailing part of ``name`` (a path as given
+    on the command line, e.g. ``frames/cam0/000.png``) that the ``images`` table holds."""
+    parts = Path(name).parts
+    for start in range(len(parts)):
+        candidate = "/".join(parts[start:])
+        row = connection.execute("SELECT image_id FROM images WHERE name = ?", (candidate,)).fetchone()
+        if row is not None:
+            return int(row[0])
+    raise InputError(f"--matches-from: image {name!r} is not in {source}")
 
 
 def _keypoints(connection, image_id: int) -> np.ndarray:
