@@ -115,7 +115,7 @@ def test_from_shorthand(text, expected):
 @pytest.mark.parametrize(
     ("text", "needle"),
     [
-        ("500,320", "(3 or 4 numbers), got 2"),
+        ("500,320", "9 numbers of K or 12 of a 3x4 P, got 2"),
         ("1,2,3,4,5", "got 5"),
         ("", "got 0"),
         ("500,abc,240", "'abc'"),

@@ -73,9 +73,9 @@ def test_opencv_filestorage_alternative_keys(tmp_path):
     path = _write_storage(tmp_path / "alt.xml", entries)
     cam = load_camera(path)
     assert np.allclose(cam.K, K) and np.allclose(cam.dist, DIST) and cam.image_size == (640, 480)
-    path = _write_storage(tmp_path / "short.yml", {"K": K, "D": DIST[:4], "image_size": np.array([640, 480])})
-    cam = load_camera(path)
-    assert np.allclose(cam.dist, DIST[:4]) and cam.image_size == (640, 480)
+    entries = {"K": K, "D": DIST[:4], "distortion_model": "plumb_bob", "image_size": np.array([640, 480])}
+    cam = load_camera(_write_storage(tmp_path / "short.yml", entries))
+    assert np.allclose(cam.dist, DIST[:4]) and cam.image_size == (640, 480) and cam.model == "pinhole"
     path = _write_storage(tmp_path / "nodist.yml", {"M": K})
     cam = load_camera(path)
     assert not cam.has_distortion and cam.dist.shape == (0,) and cam.image_size is None
@@ -89,13 +89,15 @@ def test_opencv_stereo_file(tmp_path, k1, k2):
     assert np.allclose(left.K, K) and np.allclose(left.dist, DIST) and left.name == "stereo:left"
     assert np.allclose(right.K, K2) and np.allclose(right.dist, DIST2) and right.name == "stereo:right"
     assert load_camera(path, "left") == left and right.image_size == (640, 480)
-    assert "which: expected 'left', 'right'" in _calibration_error(path, which="middle")
+    assert load_camera(f"{path}#right") == right
+    message = _calibration_error(path, which="middle")
+    assert "no camera 'middle'" in message and "left, right" in message
 
 
 def test_right_camera_of_a_mono_file_is_an_error(tmp_path):
     path = _write_storage(tmp_path / "mono.yml", {"camera_matrix": K})
     message = _calibration_error(path, which="right")
-    assert "no right camera" in message and "camera_matrix" in message
+    assert "no camera 'right' in this mono" in message and "it has: mono" in message
 
 
 def test_ros_camera_info_yaml(tmp_path):
@@ -165,13 +167,13 @@ def test_ros_uncalibrated_size_zero_means_unknown(tmp_path):
     assert cam.image_size is None and not cam.has_distortion
 
 
-def test_ros_fisheye_model_is_refused(tmp_path):
+def test_ros_equidistant_is_the_fisheye_model(tmp_path):
     text = f"distortion_model: equidistant\nK: {K_FLAT}\nD: [0.1, 0.01, 0, 0]\n"
-    path = _write(tmp_path / "fish.yaml", text)
-    message = _calibration_error(path)
-    assert "distortion_model" in message and "fisheye" in message
+    cam = load_camera(_write(tmp_path / "fish.yaml", text))
+    assert cam.model == "fisheye" and np.allclose(cam.dist, [0.1, 0.01, 0, 0])
     path = _write(tmp_path / "odd.yaml", f"distortion_model: mystery\nK: {K_FLAT}\n")
-    assert "'mystery'" in _calibration_error(path)
+    message = _calibration_error(path)
+    assert "'mystery'" in message and "distortion_model" in message
 
 
 def test_json_intrinsics_form(tmp_path):

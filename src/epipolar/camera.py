@@ -1,4 +1,4 @@
-"""Pinhole camera with OpenCV distortion: intrinsics, image size, point normalization, resizing.
+"""Camera: intrinsics, lens model and distortion, image size, point normalization, resizing.
 
 Conventions (see docs/conventions.md):
 
@@ -6,10 +6,12 @@ Conventions (see docs/conventions.md):
 - ``K = [[fx, s, cx], [0, fy, cy], [0, 0, 1]]`` in pixels; ``s`` (skew) is normally 0.
 - Normalized coordinates are the undistorted ray ``(X / Z, Y / Z)`` in the camera frame (x right,
   y down, z forward), dimensionless.
-- Distortion is OpenCV's model ``(k1, k2, p1, p2[, k3[, k4, k5, k6[, s1, s2, s3, s4[, tx, ty]]]])``
-  applied to normalized coordinates, *then* ``K``: ``pixel = K @ distort(x_n)``. OpenCV's own
-  ``undistortPoints`` / ``projectPoints`` ignore the skew entry of ``K``; we always call them with an
-  identity camera matrix and apply the full ``K`` in NumPy, so a skewed ``K`` is handled consistently.
+- The lens model (:mod:`epipolar.lens`) is ``"pinhole"`` with OpenCV's distortion ``(k1, k2, p1, p2[,
+  k3[, k4, k5, k6[, s1, s2, s3, s4[, tx, ty]]]])`` or ``"fisheye"`` (OpenCV's equidistant
+  Kannala-Brandt ``k1..k4``), applied to normalized coordinates, *then* ``K``:
+  ``pixel = K @ distort(x_n)``. OpenCV's own point functions handle the skew entry of ``K``
+  differently per module; we always call them with an identity camera matrix and apply the full
+  ``K`` in NumPy, so a skewed ``K`` is handled consistently.
 """
 
 from __future__ import annotations
@@ -22,17 +24,12 @@ from typing import Any
 import cv2
 import numpy as np
 
-from epipolar.errors import BackendError, CalibrationError, InputError
+from epipolar import lens
+from epipolar.errors import CalibrationError, InputError
 from epipolar.validation import check_intrinsics, check_matrix, check_points, check_positive
 
-#: Lengths OpenCV accepts for a distortion vector (0 = no distortion).
-DIST_LENGTHS = (0, 4, 5, 8, 12, 14)
-
-# undistortPoints runs 5 fixed iterations by default, which leaves errors of 0.1 px and more near the
-# corners of strongly distorted lenses (OpenCV 5.1 docs, note on undistortPoints). Iterate to
-# convergence instead; EPS is measured in the units of the camera matrix passed, here normalized.
-_UNDISTORT_CRITERIA = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-14)
-_IDENTITY = np.eye(3)
+#: Lengths OpenCV accepts for a pinhole distortion vector (0 = no distortion).
+DIST_LENGTHS = lens.DIST_LENGTHS["pinhole"]
 
 
 def _as_calibration_error(func: Any, *args: Any) -> Any:
@@ -63,13 +60,7 @@ def _check_dist(value: Any, name: str = "dist") -> np.ndarray:
         message = f"{name}: expected a flat list of distortion coefficients, got {value!r}"
         raise CalibrationError(message) from None
     # (1, k) and (k, 1) are how OpenCV stores them; check_matrix does the dtype and finiteness checks.
-    flat = _as_calibration_error(check_matrix, array.reshape(-1), name, (int(array.size),))
-    if flat.size not in DIST_LENGTHS:
-        raise CalibrationError(
-            f"{name}: expected {', '.join(map(str, DIST_LENGTHS))} OpenCV distortion coefficients, "
-            f"got {flat.size}"
-        )
-    return flat
+    return _as_calibration_error(check_matrix, array.reshape(-1), name, (int(array.size),))
 
 
 def _check_image_size(value: Any, name: str = "image_size") -> tuple[int, int] | None:
@@ -90,7 +81,7 @@ def _check_image_size(value: Any, name: str = "image_size") -> tuple[int, int] |
 
 @dataclass(frozen=True, eq=False)
 class Camera:
-    """A pinhole camera with optional OpenCV distortion.
+    """A camera: intrinsics, lens model with its distortion, image size.
 
     Attributes
     ----------
@@ -98,25 +89,31 @@ class Camera:
         Intrinsic matrix ``[[fx, s, cx], [0, fy, cy], [0, 0, 1]]``, pixels. Stored as a read-only float64
         copy, rescaled so that ``K[2, 2] == 1``.
     dist : ndarray of shape (k,)
-        OpenCV distortion coefficients ``(k1, k2, p1, p2[, k3[, ...]])``, k in {0, 4, 5, 8, 12, 14};
-        empty (the default) means none. Read-only float64 copy; (1, k) and (k, 1) inputs are flattened.
+        Distortion coefficients of ``model``: pinhole ``(k1, k2, p1, p2[, k3[, ...]])`` with k in
+        {0, 4, 5, 8, 12, 14}, empty (the default) meaning none; fisheye ``(k1, k2, k3, k4)``.
+        Read-only float64 copy; (1, k) and (k, 1) inputs are flattened.
     image_size : tuple of int (width, height) or None
         Size in pixels of the images the calibration is valid for; None when unknown.
     name : str
         Free label used in messages and reports.
+    model : {"pinhole", "fisheye"}
+        Lens model (:mod:`epipolar.lens`); default ``"pinhole"``.
 
-    Two cameras are equal when K, dist (same length), image size and name are equal. Cameras are
-    immutable, so they are hashable.
+    Two cameras are equal when K, dist (same length), image size, name and model are equal. Cameras
+    are immutable, so they are hashable.
     """
 
     K: np.ndarray
     dist: np.ndarray = field(default_factory=lambda: np.zeros(0))
     image_size: tuple[int, int] | None = None
     name: str = ""
+    model: str = "pinhole"
 
     def __post_init__(self) -> None:
         K = _as_calibration_error(check_intrinsics, self.K, "K")
+        model = lens.check_model(self.model, "model")
         dist = _check_dist(self.dist, "dist")
+        lens.check_length(dist, model, "dist")
         size = _check_image_size(self.image_size, "image_size")
         if not isinstance(self.name, str):
             raise CalibrationError(f"name: expected a string, got {type(self.name).__name__}")
@@ -134,17 +131,19 @@ class Camera:
             and np.array_equal(self.dist, other.dist)
             and self.image_size == other.image_size
             and self.name == other.name
+            and self.model == other.model
         )
 
     def __hash__(self) -> int:
         # `+ 0.0` turns -0.0 into 0.0 so that equal cameras (np.array_equal) hash equally.
-        return hash(((self.K + 0.0).tobytes(), (self.dist + 0.0).tobytes(), self.image_size, self.name))
+        key = ((self.K + 0.0).tobytes(), (self.dist + 0.0).tobytes(), self.image_size, self.name, self.model)
+        return hash(key)
 
     def __repr__(self) -> str:
         size = "None" if self.image_size is None else f"{self.image_size[0]}x{self.image_size[1]}"
         return (
             f"Camera(fx={self.fx:.6g}, fy={self.fy:.6g}, cx={self.cx:.6g}, cy={self.cy:.6g}, "
-            f"dist={len(self.dist)} coeffs, image_size={size}, name={self.name!r})"
+            f"{self.model} dist={len(self.dist)} coeffs, image_size={size}, name={self.name!r})"
         )
 
     # ----------------------------------------------------------- constructors
@@ -158,6 +157,7 @@ class Camera:
         dist: Any = None,
         image_size: tuple[int, int] | None = None,
         name: str = "",
+        model: str = "pinhole",
     ) -> Camera:
         """Build a camera from focal lengths and principal point (pixels), zero skew.
 
@@ -168,9 +168,10 @@ class Camera:
         cx, cy : float
             Principal point in pixels (OpenCV convention, pixel centres at integers).
         dist : array-like of shape (k,), optional
-            OpenCV distortion coefficients.
+            Distortion coefficients of ``model``.
         image_size : (width, height), optional
         name : str
+        model : {"pinhole", "fisheye"}
         """
         fx = _as_calibration_error(check_positive, fx, "fx")
         fy = _as_calibration_error(check_positive, fy, "fy")
@@ -182,35 +183,38 @@ class Camera:
             if not np.isfinite(number):
                 raise CalibrationError(f"{label}: expected a finite number, got {value!r}")
         K = np.array([[fx, 0.0, float(cx)], [0.0, fy, float(cy)], [0.0, 0.0, 1.0]])
-        return cls(K, dist, image_size, name)
+        return cls(K, dist, image_size, name, model)
 
     @classmethod
     def from_shorthand(cls, text: str, image_size: tuple[int, int] | None = None) -> Camera:
-        """Parse the CLI's ``--K`` value: ``"fx,fy,cx,cy"`` or ``"f,cx,cy"`` (fx = fy = f), pixels.
+        """Parse the CLI's ``--K`` value, pixels, no distortion. Commas and/or spaces separate numbers:
 
-        Commas and/or spaces separate the numbers: ``"500, 500, 320, 240"`` and ``"500 320 240"`` work.
+        - 3 numbers ``f, cx, cy`` (fx = fy = f); 4 numbers ``fx, fy, cx, cy``;
+        - 9 numbers: ``K`` row-major; 12 numbers: a 3x4 projection matrix ``P = K [R | t]`` row-major
+          (KITTI's ``P0``, ROS's ``P``), whose ``K`` is taken by RQ decomposition.
 
         >>> Camera.from_shorthand("700,700,320,240").K.tolist()
         [[700.0, 0.0, 320.0], [0.0, 700.0, 240.0], [0.0, 0.0, 1.0]]
         """
+        usage = "'fx,fy,cx,cy', 'f,cx,cy', 9 numbers of K or 12 of a 3x4 P"
         if not isinstance(text, str):
-            kind = type(text).__name__
-            raise CalibrationError(f"K: expected a string 'fx,fy,cx,cy' or 'f,cx,cy', got {kind}")
-        parts = [part for part in re.split(r"[,\s]+", text.strip()) if part]
-        if len(parts) not in (3, 4):
-            raise CalibrationError(
-                f"K: expected 'fx,fy,cx,cy' or 'f,cx,cy' (3 or 4 numbers), got {len(parts)} in {text!r}"
-            )
+            raise CalibrationError(f"K: expected a string {usage}, got {type(text).__name__}")
+        parts = [part for part in re.split(r"[,;\s\[\]]+", text.strip()) if part]
+        if len(parts) not in (3, 4, 9, 12):
+            raise CalibrationError(f"K: expected {usage}, got {len(parts)} numbers in {text!r}")
         numbers = []
         for part in parts:
             try:
                 number = float(part)
             except ValueError:
-                message = f"K: expected numbers in 'fx,fy,cx,cy', got {part!r} in {text!r}"
-                raise CalibrationError(message) from None
+                raise CalibrationError(f"K: expected numbers ({usage}), got {part!r} in {text!r}") from None
             if not np.isfinite(number):
                 raise CalibrationError(f"K: expected finite numbers, got {part!r} in {text!r}")
             numbers.append(number)
+        if len(numbers) == 9:
+            return cls(np.array(numbers).reshape(3, 3), image_size=image_size)
+        if len(numbers) == 12:
+            return cls(intrinsics_from_projection(np.array(numbers).reshape(3, 4), "K"), image_size=image_size)
         if len(numbers) == 3:
             numbers.insert(0, numbers[0])
         fx, fy, cx, cy = numbers
@@ -221,10 +225,10 @@ class Camera:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> Camera:
-        """Inverse of :meth:`to_dict`: keys ``K`` (required), ``dist``, ``image_size``, ``name``."""
+        """Inverse of :meth:`to_dict`: keys ``K`` (required), ``dist``, ``image_size``, ``name``, ``model``."""
         if not isinstance(data, Mapping):
             raise CalibrationError(f"camera dict: expected a mapping, got {type(data).__name__}")
-        allowed = {"K", "dist", "image_size", "name"}
+        allowed = {"K", "dist", "image_size", "name", "model"}
         unknown = sorted(set(map(str, data)) - allowed)
         if unknown:
             raise CalibrationError(
@@ -234,12 +238,16 @@ class Camera:
             found = ", ".join(map(str, data)) or "none"
             raise CalibrationError(f"camera dict: missing key 'K'; found {found}")
         dist = data.get("dist")
-        return cls(data["K"], [] if dist is None else dist, data.get("image_size"), data.get("name", ""))
+        dist = [] if dist is None else dist
+        model = data.get("model", "pinhole")
+        return cls(data["K"], dist, data.get("image_size"), data.get("name", ""), model)
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready dict: ``{"name", "K": 3x3 nested lists, "dist": list, "image_size": [w, h] | None}``."""
+        """JSON-ready dict: ``{"name", "model", "K": 3x3 nested lists, "dist": list,
+        "image_size": [w, h] | None}``."""
         return {
             "name": self.name,
+            "model": self.model,
             "K": self.K.tolist(),
             "dist": self.dist.tolist(),
             "image_size": None if self.image_size is None else list(self.image_size),
@@ -273,8 +281,13 @@ class Camera:
 
     @property
     def has_distortion(self) -> bool:
-        """True when any distortion coefficient is nonzero."""
-        return bool(np.any(self.dist != 0))
+        """True when pixels need undistorting: any nonzero coefficient, or a fisheye lens (whose
+        equidistant projection is not a pinhole's even with zero coefficients)."""
+        return not lens.is_identity(self.dist, self.model)
+
+    def undistort_image(self, image: np.ndarray) -> np.ndarray:
+        """(H, W[, C]) image as the pinhole camera ``K`` without distortion sees it (same size)."""
+        return lens.undistort_image(image, self.K, self.dist, self.model)
 
     # ----------------------------------------------------------------- points
     def _pixels_to_plane(self, pts: np.ndarray) -> np.ndarray:
@@ -300,21 +313,11 @@ class Camera:
         -------
         ndarray of shape (N, 2), float64
             ``(X / Z, Y / Z)`` of the viewing rays in the camera frame. Without distortion this is
-            exactly ``K^-1 [x, y, 1]``; with distortion, OpenCV's iterative inverse run to convergence
-            (``cv2.undistortPoints``).
+            exactly ``K^-1 [x, y, 1]``; with distortion, OpenCV's iterative inverse of the lens model
+            run to convergence (``cv2.undistortPoints``, ``cv2.fisheye.undistortPoints``).
         """
         pts = check_points(pts, "pts")
-        plane = self._pixels_to_plane(pts)
-        if not self.has_distortion or len(pts) == 0:
-            return plane
-        try:
-            out = cv2.undistortPoints(
-                plane.reshape(-1, 1, 2), _IDENTITY, self.dist, criteria=_UNDISTORT_CRITERIA
-            )
-        except cv2.error as exc:
-            message = f"cv2.undistortPoints failed on {len(pts)} points: {_cv_reason(exc)}"
-            raise BackendError(message) from None
-        return out.reshape(-1, 2).astype(np.float64)
+        return lens.undistort_normalized(self._pixels_to_plane(pts), self.dist, self.model)
 
     def undistort_pixels(self, pts: Any) -> np.ndarray:
         """Pixel points as they would appear in an undistorted image with the same K.
@@ -327,8 +330,8 @@ class Camera:
         Returns
         -------
         ndarray of shape (N, 2), float64
-            Pixels of the ideal pinhole camera ``K`` (``cv2.undistortPoints(..., P=K)``); a copy of the
-            input when the camera has no distortion.
+            Pixels of the ideal pinhole camera ``K`` (``cv2.undistortPoints(..., P=K)``, or its fisheye
+            counterpart); a copy of the input when the camera has no distortion.
         """
         pts = check_points(pts, "pts")
         if not self.has_distortion:
@@ -355,15 +358,7 @@ class Camera:
         X = check_matrix(points3d, "points3d", (count, 3))
         out = np.full((len(X), 2), np.nan)
         valid = X[:, 2] != 0
-        plane = X[valid, :2] / X[valid, 2:3]
-        if self.has_distortion and len(plane):
-            obj = np.column_stack([plane, np.ones(len(plane))])
-            try:
-                distorted, _ = cv2.projectPoints(obj, np.zeros(3), np.zeros(3), _IDENTITY, self.dist)
-            except cv2.error as exc:
-                message = f"cv2.projectPoints failed on {len(obj)} points: {_cv_reason(exc)}"
-                raise BackendError(message) from None
-            plane = distorted.reshape(-1, 2).astype(np.float64)
+        plane = lens.distort_normalized(X[valid, :2] / X[valid, 2:3], self.dist, self.model)
         out[valid] = self._plane_to_pixels(plane)
         return out
 
@@ -394,7 +389,7 @@ class Camera:
         if self.image_size is not None:
             # round() is round-half-even, like cvRound in cv2.resize's dsize computation.
             size = (max(1, round(self.image_size[0] * sx)), max(1, round(self.image_size[1] * sy)))
-        return Camera(K, self.dist, size, self.name)
+        return Camera(K, self.dist, size, self.name, self.model)
 
     def check_image_size(self, width: int, height: int, name: str = "camera") -> None:
         """Raise CalibrationError when the calibration's image size is known and differs.
@@ -450,8 +445,20 @@ def as_camera(value: Any, name: str = "camera") -> Camera | None:
     return Camera(K)
 
 
-def _cv_reason(exc: BaseException) -> str:
-    """One line from a cv2.error: the message without OpenCV's source path prefix."""
-    text = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-    match = re.search(r"error: \(-?\d+:[^)]*\) (.*)$", text)
-    return match.group(1) if match else text
+def intrinsics_from_projection(P: Any, name: str = "P") -> np.ndarray:
+    """The (3, 3) ``K`` of a (3, 4) projection matrix ``P = K [R | t]`` (px), ``K[2, 2] = 1``.
+
+    ``P[:, :3]`` is ``K`` itself when ``R`` is the identity (rectified KITTI / ROS cameras); otherwise
+    its RQ decomposition (Hartley & Zisserman 2003, section 6.2.4) with the signs chosen so that the
+    focal lengths are positive.
+    """
+    P = _as_calibration_error(check_matrix, P, name, (3, 4))
+    M = P[:, :3]
+    if abs(np.linalg.det(M)) < 1e-12 * max(1.0, float(np.abs(M).max())) ** 3:
+        raise CalibrationError(f"{name}: the left 3x3 block of the projection matrix is singular")
+    if not np.any(np.tril(M, -1)):
+        K = M.copy()
+    else:
+        K = cv2.RQDecomp3x3(M)[0]
+    K = K * np.sign(np.diag(K))  # column signs: a negative diagonal entry is a flipped axis of R
+    return K / K[2, 2]
