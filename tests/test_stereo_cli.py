@@ -234,7 +234,8 @@ def test_chessboard_set_through_the_cli(shared_data, tmp_path):
     result = invoke("calibrate", "--board", "9x6", "--square", 0.025, "--left", f"{folder}/left*.jpg",
                     "--right", f"{folder}/right*.jpg", "-o", out)  # fmt: skip
     assert result.exit_code == 0, result.output
-    assert "rejected left02.jpg" in result.output
+    # left02.jpg was an "outlier" only under the fixed 23 px corner window: now every pair is kept
+    assert "rejected" not in result.output and "over 13 pairs" in result.output
     rect = tmp_path / "rect"
     result = invoke("rectify", folder / "left01.jpg", folder / "right01.jpg", "--rig", out, "-o", rect)
     assert result.exit_code == 0, result.output

@@ -214,7 +214,9 @@ class Camera:
         if len(numbers) == 9:
             return cls(np.array(numbers).reshape(3, 3), image_size=image_size)
         if len(numbers) == 12:
-            return cls(intrinsics_from_projection(np.array(numbers).reshape(3, 4), "K"), image_size=image_size)
+            return cls(
+                intrinsics_from_projection(np.array(numbers).reshape(3, 4), "K"), image_size=image_size
+            )
         if len(numbers) == 3:
             numbers.insert(0, numbers[0])
         fx, fy, cx, cy = numbers
@@ -225,7 +227,8 @@ class Camera:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> Camera:
-        """Inverse of :meth:`to_dict`: keys ``K`` (required), ``dist``, ``image_size``, ``name``, ``model``."""
+        """Inverse of :meth:`to_dict`: keys ``K`` (required), ``dist``, ``image_size``, ``name``, ``model``.
+        """
         if not isinstance(data, Mapping):
             raise CalibrationError(f"camera dict: expected a mapping, got {type(data).__name__}")
         allowed = {"K", "dist", "image_size", "name", "model"}

@@ -68,18 +68,13 @@ def rectified_corner_dy(rig, left_views, right_views) -> np.ndarray:
 
     ``left_views``, ``right_views``: ``stereo.calibrate.Views`` of the same image pairs.
     """
-    rect = rig.rectification()
     dy = []
     for a, b in zip(left_views.detections, right_views.detections, strict=True):
         if a is None or b is None:
             continue
-        r1 = cv2.undistortPoints(
-            a.image_points[:, None], rig.camera1.K, rig.camera1.dist, R=rect["R1"], P=rect["P1"]
-        )
-        r2 = cv2.undistortPoints(
-            b.image_points[:, None], rig.camera2.K, rig.camera2.dist, R=rect["R2"], P=rect["P2"]
-        )
-        dy.append(np.abs(r1[:, 0, 1] - r2[:, 0, 1]))
+        r1 = rig.rectified_points(a.image_points.astype(np.float64), 1)
+        r2 = rig.rectified_points(b.image_points.astype(np.float64), 2)
+        dy.append(np.abs(r1[:, 1] - r2[:, 1]))
     return np.concatenate(dy) if dy else np.zeros(0)
 
 

@@ -125,9 +125,11 @@ def _main(
 
 
 def load_cameras(camera: Path | None, K: str | None, camera2: Path | None, K2: str | None):
+    """Cameras of ``--camera`` / ``--K`` and ``--camera2`` / ``--K2``. ``FILE#name`` names one camera
+    of a multi-camera file (stereo YAML, Kalibr, KITTI, COLMAP, Middlebury); without it such a file is
+    refused where it would be ambiguous, instead of using its first camera for both images."""
     from epipolar.camera import Camera
     from epipolar.errors import InputError
-    from epipolar.io.calibration import load_camera
 
     if camera is not None and K is not None:
         raise InputError("--camera, --K: give one or the other, not both")
@@ -135,9 +137,29 @@ def load_cameras(camera: Path | None, K: str | None, camera2: Path | None, K2: s
         raise InputError("--camera2, --K2: give one or the other, not both")
     if (camera2 is not None or K2 is not None) and camera is None and K is None:
         raise InputError("--camera2, --K2: camera 2 given without camera 1 (--camera or --K)")
-    cam1 = load_camera(camera) if camera is not None else Camera.from_shorthand(K) if K else None
-    cam2 = load_camera(camera2) if camera2 is not None else Camera.from_shorthand(K2) if K2 else None
+    has_second = camera2 is not None or K2 is not None
+    cam1 = _camera_of_file(camera, "--camera", has_second) if camera is not None else None
+    cam2 = _camera_of_file(camera2, "--camera2", True) if camera2 is not None else None
+    cam1 = Camera.from_shorthand(K) if K else cam1
+    cam2 = Camera.from_shorthand(K2) if K2 else cam2
     return cam1, cam2
+
+
+def _camera_of_file(spec: Path, flag: str, first_is_fine: bool):
+    from epipolar.io.calibration import read_calibration, split_selector
+
+    path, which = split_selector(spec)
+    calib = read_calibration(path)
+    if which is None and len(calib.cameras) > 1 and not (flag == "--camera" and first_is_fine):
+        names = calib.names
+        if flag == "--camera":
+            hint = f"--camera {path}#{names[0]} for both images, or add --camera2 {path}#{names[1]}"
+        else:
+            hint = f"--camera2 {path}#{names[1]}"
+        raise InputError(
+            f"{flag}: {path} holds {len(names)} cameras ({', '.join(names)}): name one, e.g. {hint}"
+        )
+    return calib.camera(which)
 
 
 # Option fields whose command-line flag has another name; errors name the flag the user typed.
@@ -198,13 +220,19 @@ def write_json(payload: dict, destination: str) -> None:
 # Camera options shared by every command that takes a pair of images.
 CameraOption = Annotated[
     Path | None,
-    typer.Option("--camera", help="Calibration file of camera 1 (OpenCV YAML/XML, ROS camera_info, JSON)."),
+    typer.Option(
+        "--camera",
+        help="Calibration file of camera 1 (formats: docs/cli.md); FILE#name picks one camera of a file.",
+    ),
 ]
-KOption = Annotated[str | None, typer.Option("--K", help="Camera 1 intrinsics 'fx,fy,cx,cy'.")]
+KOption = Annotated[
+    str | None, typer.Option("--K", help="Camera 1 intrinsics 'fx,fy,cx,cy', 9 numbers of K or 12 of P.")
+]
 Camera2Option = Annotated[
-    Path | None, typer.Option("--camera2", help="Calibration file of camera 2 (default: camera 1).")
+    Path | None,
+    typer.Option("--camera2", help="Calibration file of camera 2, e.g. rig.yaml#right (default: camera 1)."),
 ]
-K2Option = Annotated[str | None, typer.Option("--K2", help="Camera 2 intrinsics 'fx,fy,cx,cy'.")]
+K2Option = Annotated[str | None, typer.Option("--K2", help="Camera 2 intrinsics, as --K.")]
 MaxPixelsOption = Annotated[
     int,
     typer.Option(

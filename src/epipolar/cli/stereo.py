@@ -42,6 +42,11 @@ class Method(str, Enum):
     bm = "bm"
 
 
+class LensModel(str, Enum):
+    pinhole = "pinhole"
+    fisheye = "fisheye"
+
+
 class Unit(str, Enum):
     mm = "mm"
     cm = "cm"
@@ -72,6 +77,9 @@ def calibrate(
     marker: Annotated[float | None, typer.Option(help="ChArUco marker side (default 0.75 square).")] = None,
     dictionary: Annotated[str, typer.Option(help="ChArUco dictionary, e.g. 5x5_100.")] = "5x5_100",
     ros_dir: Annotated[Path | None, typer.Option(help="Also write ROS camera_info YAML files here.")] = None,
+    model: Annotated[
+        LensModel, typer.Option(help="Lens model: OpenCV pinhole distortion or fisheye (equidistant).")
+    ] = LensModel.pinhole,
     max_pixels: MaxPixelsOption = 100_000_000,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No summary.")] = False,
 ) -> None:
@@ -107,10 +115,10 @@ def calibrate(
         views_left = detect_views(left_paths, target, step)
         views_right = detect_views(right_paths, target, step) if right_paths else None
     if views_right is None:
-        result = calibrate_camera(views_left, "camera")
+        result = calibrate_camera(views_left, "camera", model.value)
         from epipolar.io.calibration import save_camera
 
-        save_camera(result.camera, output)
+        save_camera(result.camera, output, _mono_extras(result))
         if ros_dir is not None:
             ros_dir.mkdir(exist_ok=True)
             write_ros_camera_info(ros_camera_info(result.camera, "camera"), ros_dir / "camera.yaml")
@@ -118,12 +126,15 @@ def calibrate(
             stderr.print(f"RMS {result.rms:.3f} px over {len(result.per_view_rms)} views")
             views = ", ".join(f"{name} {error:.2f}" for name, error in result.per_view_rms.items())
             stderr.print(f"per-view RMS px: {views}", highlight=False)
+            _print_std("camera", result.std_intrinsics)
             for name, error in result.rejected.items():
                 stderr.print(f"rejected {name}: RMS {error:.2f} px (outlier view)")
             for name in result.not_found:
                 stderr.print(f"no board in {name}")
+        for warning in result.warnings:
+            stderr.print(f"[yellow]warning:[/yellow] {warning}", highlight=False)
         return
-    rig = calibrate_stereo(views_left, views_right)
+    rig = calibrate_stereo(views_left, views_right, model.value)
     save_rig(rig, output)
     if ros_dir is not None:
         ros_dir.mkdir(exist_ok=True)
@@ -142,10 +153,35 @@ def calibrate(
         )
         views = ", ".join(f"{name} {max(errors):.2f}" for name, errors in info["per_view_rms"].items())
         stderr.print(f"per-view RMS px (worse of left / right): {views}", highlight=False)
+        _print_std("left", info["std_intrinsics1"])
+        _print_std("right", info["std_intrinsics2"])
         for name, why in info["rejected"].items():
             stderr.print(f"rejected {name}: {why} (outlier view)")
         for name in info["not_found"]:
             stderr.print(f"no board in both images of {name}")
+    for warning in rig.info["warnings"]:
+        stderr.print(f"[yellow]warning:[/yellow] {warning}", highlight=False)
+
+
+def _mono_extras(result) -> dict:
+    """The calibration's statistics for its output file (read back by cv2.FileStorage)."""
+    extras = {"rms": result.rms, "view_names": list(result.per_view_rms)}
+    extras["per_view_errors"] = np.array(list(result.per_view_rms.values())).reshape(-1, 1)
+    if result.std_intrinsics:
+        extras["std_intrinsics"] = result.std_intrinsics
+    if result.rejected:
+        extras["rejected_views"] = [f"{name}: RMS {e:.2f} px" for name, e in result.rejected.items()]
+    if result.warnings:
+        extras["warnings"] = list(result.warnings)
+    return extras
+
+
+def _print_std(name: str, std: dict | None) -> None:
+    if std is None:
+        stderr.print(f"{name}: standard errors not available for the fisheye model (cv2.fisheye)")
+        return
+    values = ", ".join(f"{key} {value:.3g}" for key, value in std.items())
+    stderr.print(f"{name} standard errors: {values}", highlight=False)
 
 
 @app.command()

@@ -22,6 +22,7 @@ import numpy as np
 
 from epipolar.camera import Camera
 from epipolar.errors import CalibrationError, InputError
+from epipolar.lens import undistort_rectify_map
 from epipolar.stereo.rig import StereoRig
 from epipolar.stereo.sparse import RectifiedMatches, match_pair
 
@@ -110,11 +111,12 @@ class Rectifier:
         self.rig = rig
         rect = rig.rectification()
         size = rig.image_size
-        self.map1 = cv2.initUndistortRectifyMap(
-            rig.camera1.K, rig.camera1.dist, rect["R1"], rect["P1"], size, cv2.CV_16SC2
+        # cv2.initUndistortRectifyMap, or cv2.fisheye's for a fisheye rig
+        self.map1 = undistort_rectify_map(
+            rig.camera1.K, rig.camera1.dist, rig.model, rect["R1"], rect["P1"], size
         )
-        self.map2 = cv2.initUndistortRectifyMap(
-            rig.camera2.K, rig.camera2.dist, rect["R2"], rect["P2"], size, cv2.CV_16SC2
+        self.map2 = undistort_rectify_map(
+            rig.camera2.K, rig.camera2.dist, rig.model, rect["R2"], rect["P2"], size
         )
         self.Q = rect["Q"]
 
@@ -233,10 +235,10 @@ def rectify_uncalibrated(
         if cam is not None and cam.image_size is not None and cam.image_size != (width, height):
             raise CalibrationError(f"{name}: calibrated for {cam.image_size}, images are {(width, height)}")
     if camera1 is not None and camera1.has_distortion:
-        left = cv2.undistort(left, camera1.K, camera1.dist)
+        left = camera1.undistort_image(left)
         pts_left = camera1.undistort_pixels(pts_left)
     if camera2 is not None and camera2.has_distortion:
-        right = cv2.undistort(right, camera2.K, camera2.dist)
+        right = camera2.undistort_image(right)
         pts_right = camera2.undistort_pixels(pts_right)
     e1, e2 = epipoles(F)
     for e, side in ((e1, "left"), (e2, "right")):

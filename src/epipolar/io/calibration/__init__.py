@@ -23,6 +23,7 @@ import os
 import re
 from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -45,6 +46,7 @@ __all__ = [
     "save_camera",
     "save_camera_json",
     "split_selector",
+    "write_value",
 ]
 
 
@@ -127,12 +129,14 @@ def _middlebury(p: Path) -> CalibrationFile:
 
 
 # ------------------------------------------------------------------------------------------ writing
-def save_camera(camera: Camera, path: str | os.PathLike[str]) -> Path:
+def save_camera(camera: Camera, path: str | os.PathLike[str], extra: Mapping[str, Any] | None = None) -> Path:
     """Write a camera as an OpenCV FileStorage file that ``cv2.FileStorage`` and :func:`load_camera` read.
 
     Keys: ``camera_matrix`` (3x3 opencv-matrix, px), ``distortion_model`` (``pinhole`` or
     ``fisheye``), ``distortion_coefficients`` (k x 1), and when known ``image_width`` /
     ``image_height`` (px) and ``camera_name``. YAML, or XML when the path ends in ``.xml``.
+    ``extra``: more keys (a calibration's ``rms``, ``per_view_errors``, ``std_intrinsics``, ``warnings``
+    ...), written by :func:`write_value`.
 
     Returns
     -------
@@ -155,11 +159,33 @@ def save_camera(camera: Camera, path: str | os.PathLike[str]) -> Path:
             storage.write("image_height", int(camera.image_size[1]))
         if camera.name:
             storage.write("camera_name", camera.name)
+        for key, value in (extra or {}).items():
+            write_value(storage, key, value)
         text = storage.releaseAndGetString()
     except Exception as exc:
         raise CalibrationError(f"{p}: OpenCV could not serialize the camera: {cv_reason(exc)}") from None
     _write_text(p, text)
     return p
+
+
+def write_value(storage: Any, key: str, value: Any) -> None:
+    """Write a number, a string, an array, a list of strings (sequence) or a {name: number} mapping."""
+    if isinstance(value, Mapping):
+        storage.startWriteStruct(key, cv2.FILE_NODE_MAP)
+        for name, number in value.items():
+            storage.write(str(name), float(number))
+        storage.endWriteStruct()
+    elif isinstance(value, (list, tuple)) and all(isinstance(v, str) for v in value):
+        storage.startWriteStruct(key, cv2.FILE_NODE_SEQ)
+        for item in value:
+            storage.write("", item)
+        storage.endWriteStruct()
+    elif isinstance(value, str):
+        storage.write(key, value)
+    elif isinstance(value, (int, float, np.integer, np.floating)):
+        storage.write(key, float(value))
+    else:
+        storage.write(key, np.ascontiguousarray(value, dtype=np.float64))
 
 
 def save_camera_json(camera: Camera, path: str | os.PathLike[str]) -> Path:

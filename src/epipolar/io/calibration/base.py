@@ -63,8 +63,9 @@ class CalibrationFile:
         if name not in self.cameras:
             listed = ", ".join(self.names + [a for a in self.aliases if a not in self.cameras])
             kind = "mono" if len(self.cameras) == 1 else f"{len(self.cameras)}-camera"
-            raise CalibrationError(f"{self.path}: no camera {which!r} in this {kind} {self.format} file; "
-                                   f"it has: {listed}")
+            raise CalibrationError(
+                f"{self.path}: no camera {which!r} in this {kind} {self.format} file; it has: {listed}"
+            )
         return name
 
     def camera(self, which: str | None = None) -> Camera:
@@ -97,8 +98,7 @@ def check_principal_point(camera: Camera, p: Path, key: str) -> None:
     # Pixel centres at integers: the image spans [-0.5, w - 0.5]; allow the edges themselves.
     if not (-0.5 <= camera.cx <= w - 0.5 and -0.5 <= camera.cy <= h - 0.5):
         raise CalibrationError(
-            f"{p}: key '{key}': principal point ({camera.cx:g}, {camera.cy:g}) lies outside the "
-            f"{w}x{h} image"
+            f"{p}: key '{key}': principal point ({camera.cx:g}, {camera.cy:g}) lies outside the {w}x{h} image"
         )
 
 

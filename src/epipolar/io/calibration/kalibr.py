@@ -28,7 +28,9 @@ _KNOWN = {
 
 def is_kalibr(tree: Any) -> bool:
     """A mapping whose keys include ``cam0`` holding ``intrinsics``."""
-    return isinstance(tree, Mapping) and isinstance(tree.get("cam0"), Mapping) and "intrinsics" in tree["cam0"]
+    return (
+        isinstance(tree, Mapping) and isinstance(tree.get("cam0"), Mapping) and "intrinsics" in tree["cam0"]
+    )
 
 
 def read_kalibr(tree: Mapping[str, Any], p: Path) -> CalibrationFile:
@@ -38,7 +40,9 @@ def read_kalibr(tree: Mapping[str, Any], p: Path) -> CalibrationFile:
     R_chain, T_chain = np.eye(3), np.zeros(3)
     for index, name in enumerate(names):
         if name != f"cam{index}":
-            raise CalibrationError(f"{p}: cameras must be numbered cam0, cam1, ... without gaps; found {name}")
+            raise CalibrationError(
+                f"{p}: cameras must be numbered cam0, cam1, ... without gaps; found {name}"
+            )
         entry = tree[name]
         if not isinstance(entry, Mapping):
             raise CalibrationError(f"{p}: {name}: expected a mapping, got {type(entry).__name__}")
