@@ -324,3 +324,116 @@ def test_suggested_scaling_reproduces_a_rounded_image_size():
     sx, sy = 1024 / 3072, 683 / 2048
     assert f"Camera.scaled({sx:.6g}, {sy:.6g})" in str(info.value)
     cam.scaled(sx, sy).check_image_size(1024, 683)
+
+
+# ------------------------------------------------------------------------------------------ fisheye
+K_FISH = np.array([[331.0, 0.0, 481.5], [0.0, 330.0, 301.0], [0.0, 0.0, 1.0]])
+D_FISH = np.array([0.021, -0.012, 0.004, -0.0007])
+
+
+def _fisheye(**changes):
+    values = dict(K=K_FISH, dist=D_FISH, image_size=(960, 600), name="fish", model="fisheye")
+    values.update(changes)
+    return Camera(**values)
+
+
+def _rays_within(seed, n, max_angle_deg):
+    """(n, 3) points in front of the camera within max_angle_deg of the axis."""
+    rng = np.random.default_rng(seed)
+    theta = np.radians(rng.uniform(0, max_angle_deg, n))
+    phi = rng.uniform(0, 2 * np.pi, n)
+    depth = rng.uniform(2, 8, n)
+    return np.column_stack([np.tan(theta) * np.cos(phi), np.tan(theta) * np.sin(phi), np.ones(n)]) * depth[:, None]
+
+
+def test_fisheye_projection_matches_opencv_and_normalize_inverts_it():
+    cam = _fisheye()
+    X = _rays_within(1, 400, 80)
+    pixels = cam.project(X)
+    expected, _ = cv2.fisheye.projectPoints(X.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), K_FISH, D_FISH)
+    np.testing.assert_allclose(pixels, expected.reshape(-1, 2), atol=1e-9)
+    np.testing.assert_allclose(cam.normalize(pixels), X[:, :2] / X[:, 2:], atol=1e-9)
+    # the pinhole model with the same four numbers is a different lens: 10+ px apart off-axis
+    wrong = Camera(K_FISH, D_FISH).project(X)
+    assert np.median(np.linalg.norm(wrong - pixels, axis=1)) > 10
+
+
+def test_fisheye_with_zero_coefficients_is_still_equidistant():
+    cam = _fisheye(dist=np.zeros(4))
+    assert cam.has_distortion  # r = f * theta is not a pinhole's r = f * tan(theta)
+    X = np.array([[1.0, 0.0, 1.0]])  # 45 degrees
+    assert cam.project(X)[0, 0] == pytest.approx(K_FISH[0, 2] + K_FISH[0, 0] * np.pi / 4)
+
+
+def test_fisheye_model_validation_and_serialization():
+    with pytest.raises(CalibrationError, match="fisheye k1..k4 coefficients, got 5"):
+        Camera(K_FISH, np.zeros(5), model="fisheye")
+    with pytest.raises(CalibrationError, match="model: expected one of pinhole, fisheye"):
+        Camera(K_FISH, model="omni")
+    cam = _fisheye()
+    data = json.loads(json.dumps(cam.to_dict()))
+    assert data["model"] == "fisheye" and Camera.from_dict(data) == cam
+    assert cam != _fisheye(model="pinhole") and hash(cam) != hash(_fisheye(model="pinhole"))
+    assert Camera.from_dict({"K": K_LEFT.tolist()}).model == "pinhole"
+    assert "fisheye" in repr(cam)
+
+
+def test_fisheye_scaled_camera_sees_the_resized_image():
+    cam = _fisheye()
+    half = cam.scaled(0.5)
+    assert half.model == "fisheye" and half.image_size == (480, 300)
+    X = _rays_within(2, 200, 70)
+    full, small = cam.project(X), half.project(X)
+    np.testing.assert_allclose(small, 0.5 * (full + 0.5) - 0.5, atol=1e-9)
+    np.testing.assert_allclose(half.normalize(small), cam.normalize(full), atol=1e-9)
+
+
+def test_fisheye_undistort_pixels_and_image():
+    cam = _fisheye()
+    X = _rays_within(3, 100, 50)
+    pinhole = Camera(K_FISH)
+    np.testing.assert_allclose(cam.undistort_pixels(cam.project(X)), pinhole.project(X), atol=1e-7)
+    image = np.zeros((600, 960), np.uint8)
+    u, v = np.round(cam.project(np.array([[0.3, -0.2, 1.0]]))[0]).astype(int)
+    image[v - 1 : v + 2, u - 1 : u + 2] = 255
+    out = cam.undistort_image(image)
+    ys, xs = np.nonzero(out > 64)
+    expected = pinhole.project(np.array([[0.3, -0.2, 1.0]]))[0]
+    assert abs(xs.mean() - expected[0]) < 1.5 and abs(ys.mean() - expected[1]) < 1.5
+
+
+def test_essential_matrix_on_fisheye_points_uses_the_fisheye_model():
+    from epipolar import estimate_pose
+    from epipolar.geometry import rotation_from_axis_angle
+
+    cam = _fisheye()
+    X1 = _rays_within(4, 300, 70)
+    R = rotation_from_axis_angle(np.radians([2.0, 8.0, -1.0]))
+    t = np.array([-0.6, 0.05, 0.1])
+    X2 = X1 @ R.T + t
+    keep = X2[:, 2] > 0.5
+    pts1, pts2 = cam.project(X1[keep]), cam.project(X2[keep])
+    right = estimate_pose(pts1, pts2, cam, cam, threshold=1.0)
+    assert right.ok
+    angle = np.degrees(np.arccos(np.clip((np.trace(right.R @ R.T) - 1) / 2, -1, 1)))
+    assert angle < 0.05 and right.t @ (t / np.linalg.norm(t)) > 0.999
+    # the same points read as pinhole with these coefficients give a wrong pose (or none)
+    wrong = estimate_pose(pts1, pts2, _fisheye(model="pinhole"), _fisheye(model="pinhole"), threshold=1.0)
+    wrong_angle = np.degrees(np.arccos(np.clip((np.trace(wrong.R @ R.T) - 1) / 2, -1, 1))) if wrong.ok else 90
+    assert wrong_angle > 1.0 or not wrong.ok or wrong.inliers.mean() < 0.8
+
+
+def test_shorthand_with_a_full_K_or_a_projection_matrix():
+    K = "600 0 320 0 610 240 0 0 1"
+    assert Camera.from_shorthand(K).K.tolist() == [[600, 0, 320], [0, 610, 240], [0, 0, 1]]
+    kitti_p2 = "7.215377e+02 0 6.095593e+02 4.485728e+01 0 7.215377e+02 1.728540e+02 2.163791e-01 0 0 1 2.745884e-03"
+    cam = Camera.from_shorthand(kitti_p2)
+    assert (cam.fx, cam.cx, cam.cy) == pytest.approx((721.5377, 609.5593, 172.854))
+    from epipolar.geometry import rotation_from_axis_angle
+
+    R = rotation_from_axis_angle(np.radians([5.0, -10.0, 3.0]))
+    P = K_LEFT @ np.column_stack([R, [0.1, 0.2, 0.3]]) * -2.0  # any scale, even negative
+    back = Camera.from_shorthand(" ".join(map(str, P.ravel())))
+    np.testing.assert_allclose(back.K, K_LEFT, atol=1e-9)
+    with pytest.raises(CalibrationError, match="singular"):
+        Camera.from_shorthand(" ".join(["0"] * 12))

@@ -462,6 +462,6 @@ def intrinsics_from_projection(P: Any, name: str = "P") -> np.ndarray:
     if not np.any(np.tril(M, -1)):
         K = M.copy()
     else:
-        K = cv2.RQDecomp3x3(M)[0]
+        K = cv2.RQDecomp3x3(M)[1]  # (euler angles, R, Q, Qx, Qy, Qz)
     K = K * np.sign(np.diag(K))  # column signs: a negative diagonal entry is a flipped axis of R
     return K / K[2, 2]
