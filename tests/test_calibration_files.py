@@ -66,7 +66,9 @@ def _kalibr_camchain(model: str, coeffs, cameras: int = 2) -> dict:
     return chain
 
 
-@pytest.mark.parametrize(("model", "coeffs", "lens"), [("radtan", RADTAN, "pinhole"), ("equidistant", EQUI, "fisheye")])
+@pytest.mark.parametrize(
+    ("model", "coeffs", "lens"), [("radtan", RADTAN, "pinhole"), ("equidistant", EQUI, "fisheye")]
+)
 def test_kalibr_camchain_cameras_and_rig(tmp_path, model, coeffs, lens):
     path = tmp_path / "camchain-imucam.yaml"
     path.write_text(yaml.dump(_kalibr_camchain(model, coeffs)))
@@ -147,7 +149,8 @@ def test_ros1_rostopic_echo_and_array_form(tmp_path):
     cam = load_camera(_text(tmp_path / "ros1.yaml", text))
     assert cam.model == "pinhole" and cam.dist.shape == (8,)
     # some ros2 releases print float64[] fields as array('d', [...])
-    text = f"height: 480\nwidth: 752\ndistortion_model: plumb_bob\nd: array('d', {RADTAN + [0.0]})\nk: {K.ravel().tolist()}\n"
+    text = "height: 480\nwidth: 752\ndistortion_model: plumb_bob\n"
+    text += f"d: array('d', {RADTAN + [0.0]})\nk: {K.ravel().tolist()}\n"
     cam = load_camera(_text(tmp_path / "foxy.yaml", text))
     np.testing.assert_allclose(cam.dist, RADTAN + [0.0])
 
@@ -206,7 +209,10 @@ KITTI_P = {
 
 @pytest.mark.parametrize("labelled", [True, False])
 def test_kitti_odometry_calib_txt(tmp_path, labelled):
-    rows = [(f"{key}: " if labelled else "") + " ".join(f"{v:.6e}" for v in values) for key, values in KITTI_P.items()]
+    rows = [
+        (f"{key}: " if labelled else "") + " ".join(f"{v:.6e}" for v in values)
+        for key, values in KITTI_P.items()
+    ]
     if labelled:
         rows.append("Tr: " + " ".join(["0.0"] * 12))
     path = tmp_path / "calib.txt"
@@ -240,7 +246,7 @@ T_01: -5.370000e-01 4.822061e-03 -1.252488e-02
 S_rect_01: 1.242000e+03 3.750000e+02
 R_rect_01: 9.996878e-01 -8.976826e-03 2.331651e-02 8.876121e-03 9.999508e-01 4.418952e-03 -2.335503e-02 -4.210612e-03 9.997184e-01
 P_rect_01: 7.215377e+02 0.000000e+00 6.095593e+02 -3.875744e+02 0.000000e+00 7.215377e+02 1.728540e+02 0.000000e+00 0.000000e+00 0.000000e+00 1.000000e+00 0.000000e+00
-"""
+"""  # noqa: E501
 
 
 def test_kitti_raw_calib_cam_to_cam(tmp_path):
@@ -294,7 +300,9 @@ def test_utf16_xml_and_yaml(tmp_path, encoding):
     cam = load_camera(path)
     assert cam.model == "fisheye" and np.allclose(cam.dist, EQUI) and cam.image_size == (752, 480)
     path = tmp_path / "camera.yml"
-    path.write_bytes(_opencv_camera_text(cv2.FILE_STORAGE_FORMAT_YAML, "plumb_bob", RADTAN + [0.0]).encode(encoding))
+    path.write_bytes(
+        _opencv_camera_text(cv2.FILE_STORAGE_FORMAT_YAML, "plumb_bob", RADTAN + [0.0]).encode(encoding)
+    )
     assert load_camera(path).dist.shape == (5,)
 
 
@@ -302,7 +310,9 @@ def test_opencv_json_with_a_model_and_scalar_coefficients(tmp_path):
     path = tmp_path / "fish.json"
     path.write_text(_opencv_camera_text(cv2.FILE_STORAGE_FORMAT_JSON))
     assert load_camera(path).model == "fisheye"
-    path.write_text(json.dumps({"fx": 458.654, "fy": 457.296, "cx": 367.215, "cy": 248.375, "k1": -0.28, "p2": 1e-5}))
+    path.write_text(
+        json.dumps({"fx": 458.654, "fy": 457.296, "cx": 367.215, "cy": 248.375, "k1": -0.28, "p2": 1e-5})
+    )
     np.testing.assert_allclose(load_camera(path).dist, [-0.28, 0, 0, 1e-5, 0])
     fisheye = {"fx": 458.654, "fy": 457.296, "cx": 367.215, "cy": 248.375, "model": "fisheye", "k1": 0.003}
     path.write_text(json.dumps(fisheye))
@@ -324,7 +334,9 @@ def test_bare_four_coefficients_are_ambiguous(tmp_path):
 @pytest.mark.parametrize("key", ["dist_coeff", "distortion", "distortion_coeffs", "DistCoeffs", "kc"])
 def test_unknown_distortion_keys_are_refused_by_name(tmp_path, key):
     path = tmp_path / "cam.yml"
-    path.write_text(_opencv_camera_text(cv2.FILE_STORAGE_FORMAT_YAML, "plumb_bob", RADTAN + [0.0], dist_key=key))
+    path.write_text(
+        _opencv_camera_text(cv2.FILE_STORAGE_FORMAT_YAML, "plumb_bob", RADTAN + [0.0], dist_key=key)
+    )
     message = _error(path)
     assert f"key '{key}' looks like distortion but is not a key epipolar reads" in message
     path = tmp_path / "cam.json"
@@ -404,12 +416,13 @@ def test_cli_refusal_is_one_line_exit_2(tmp_path):
 FORMAT_FILES = {
     "opencv": lambda d: (d / "o.yml", _opencv_camera_text(cv2.FILE_STORAGE_FORMAT_YAML)),
     "json": lambda d: (d / "j.json", json.dumps({"K": K.tolist(), "dist": [], "image_size": [752, 480]})),
-    "ros": lambda d: (d / "r.yaml", f"width: 752\nheight: 480\ndistortion_model: plumb_bob\nd: []\nk: {K.ravel().tolist()}\n"),
+    "ros": lambda d: (d / "r.yaml", f"width: 752\nheight: 480\nd: []\nk: {K.ravel().tolist()}\n"),
     "kalibr": lambda d: (d / "k.yaml", yaml.dump(_kalibr_camchain("radtan", RADTAN))),
     "kitti-odometry": lambda d: (d / "calib.txt", "P0: " + " ".join(map(str, KITTI_P["P0"])) + "\n"),
     "kitti-raw": lambda d: (d / "calib_cam_to_cam.txt", KITTI_RAW),
     "colmap": lambda d: (d / "cameras.txt", COLMAP_TEXT),
-    "middlebury": lambda d: (d / "calib.txt", "cam0=[700 0 300; 0 700 200; 0 0 1]\ncam1=[700 0 310; 0 700 200; 0 0 1]\n"
+    "middlebury": lambda d: (d / "calib.txt", "cam0=[700 0 300; 0 700 200; 0 0 1]\n"
+                             "cam1=[700 0 310; 0 700 200; 0 0 1]\n"
                              "doffs=10\nbaseline=193.0\nwidth=640\nheight=480\nndisp=256\n"),
 }  # fmt: skip
 

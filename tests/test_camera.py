@@ -343,7 +343,10 @@ def _rays_within(seed, n, max_angle_deg):
     theta = np.radians(rng.uniform(0, max_angle_deg, n))
     phi = rng.uniform(0, 2 * np.pi, n)
     depth = rng.uniform(2, 8, n)
-    return np.column_stack([np.tan(theta) * np.cos(phi), np.tan(theta) * np.sin(phi), np.ones(n)]) * depth[:, None]
+    return (
+        np.column_stack([np.tan(theta) * np.cos(phi), np.tan(theta) * np.sin(phi), np.ones(n)])
+        * depth[:, None]
+    )
 
 
 def test_fisheye_projection_matches_opencv_and_normalize_inverts_it():
@@ -426,7 +429,9 @@ def test_essential_matrix_on_fisheye_points_uses_the_fisheye_model():
 def test_shorthand_with_a_full_K_or_a_projection_matrix():
     K = "600 0 320 0 610 240 0 0 1"
     assert Camera.from_shorthand(K).K.tolist() == [[600, 0, 320], [0, 610, 240], [0, 0, 1]]
-    kitti_p2 = "7.215377e+02 0 6.095593e+02 4.485728e+01 0 7.215377e+02 1.728540e+02 2.163791e-01 0 0 1 2.745884e-03"
+    kitti_p2 = (
+        "7.215377e+02 0 6.095593e+02 4.485728e+01 0 7.215377e+02 1.728540e+02 2.163791e-01 0 0 1 2.745884e-03"
+    )
     cam = Camera.from_shorthand(kitti_p2)
     assert (cam.fx, cam.cx, cam.cy) == pytest.approx((721.5377, 609.5593, 172.854))
     from epipolar.geometry import rotation_from_axis_angle

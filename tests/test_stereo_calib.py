@@ -302,3 +302,133 @@ def test_opencv_chessboard_set_targets(shared_data):
     from epipolar.bench.stereo import rectified_corner_dy
 
     assert np.median(rectified_corner_dy(rig, left, right)) < 0.3
+
+
+# ------------------------------------------------------------------------- fisheye rig, 960 x 600
+@pytest.fixture(scope="module")
+def fisheye_rig(tmp_path_factory):
+    """29 chessboard pairs (11-17 px squares) rendered through a simulated fisheye rig, written as PNG."""
+    import fisheye_render as fr
+
+    texture, to_texture = fr.chessboard_texture(fr.BOARD)
+    poses = fr.board_poses(29, seed=5)
+    folder = tmp_path_factory.mktemp("fisheye")
+    left_paths, right_paths = [], []
+    for i, (R_board, t_board) in enumerate(poses):
+        for side, paths in ((1, left_paths), (2, right_paths)):
+            paths.append(folder / f"{'left' if side == 1 else 'right'}{i:02d}.png")
+            cv2.imwrite(str(paths[-1]), fr.render_view(side, R_board, t_board, texture, to_texture))
+    left = detect_views(left_paths, fr.BOARD)
+    right = detect_views(right_paths, fr.BOARD)
+    return fr, poses, left, right
+
+
+def _theta_d_error_px(K, D, K_true, D_true, max_deg=60.0) -> float:
+    """Largest difference (px) of the fisheye radius f * theta_d(theta) of two lenses up to max_deg."""
+    theta = np.radians(np.linspace(0, max_deg, 200))
+
+    def radius(K, D):
+        powers = np.stack([theta**2, theta**4, theta**6, theta**8])
+        return K[0, 0] * theta * (1 + np.asarray(D) @ powers)
+
+    return float(np.abs(radius(K, D) - radius(K_true, D_true)).max())
+
+
+def test_fisheye_corner_window_follows_the_square_size(fisheye_rig):
+    from epipolar.stereo.board import Detection, subpix_half_window
+
+    fr, poses, left, _ = fisheye_rig
+    ours, fixed, sides = [], [], []
+    for path, detection, (R_board, t_board) in zip(left.paths, left.detections, poses, strict=True):
+        if detection is None:
+            continue
+        truth = fr.board_corners(1, R_board, t_board)
+        ours.append(np.linalg.norm(detection.image_points - truth, axis=1))
+        gray = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+        # the former fixed window (11: a 23 px window) from the same coarse corners
+        _, coarse = cv2.findChessboardCorners(
+            gray, (9, 6), flags=cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+        )
+        criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 30, 1e-3)
+        refined = cv2.cornerSubPix(gray, coarse, (11, 11), (-1, -1), criteria).reshape(-1, 2)
+        fixed.append(np.linalg.norm(refined - truth, axis=1))
+        half = subpix_half_window(detection.image_points, fr.BOARD)
+        grid = truth.reshape(6, 9, 2)
+        side = min(
+            np.linalg.norm(np.diff(grid, axis=1), axis=2).min(),
+            np.linalg.norm(np.diff(grid, axis=0), axis=2).min(),
+        )
+        sides.append(side)
+        assert 2 <= half <= 11 and half <= 0.4 * side + 0.5
+        assert isinstance(detection, Detection)
+    assert min(sides) < 12 and max(sides) > 15  # the 11-17 px squares of the issue
+    assert np.median(np.concatenate(ours)) < 0.1 and max(e.max() for e in ours) < 0.5
+    # the fixed window is pulled off by neighbouring corners: a third of all corners by > 1 px, in
+    # most views (ours: none)
+    assert np.mean(np.concatenate(fixed) > 1.0) > 0.3
+    assert sum(e.max() > 1.0 for e in fixed) > 0.6 * len(fixed)
+
+
+def test_fisheye_rig_calibration_recovers_the_rig(fisheye_rig):
+    from epipolar.bench.stereo import rectified_corner_dy
+
+    fr, _, left, right = fisheye_rig
+    rig = calibrate_stereo(left, right, model="fisheye")
+    truth = fr.RIG
+    assert rig.model == "fisheye" and rig.rms <= 0.6 and rig.info["views"] >= 27
+    assert rig.info["rejected"] == {} and rig.info["warnings"] == []
+    for K, D, K_true, D_true in ((rig.camera1.K, rig.camera1.dist, truth.K1, truth.D1),
+                                 (rig.camera2.K, rig.camera2.dist, truth.K2, truth.D2)):  # fmt: skip
+        np.testing.assert_allclose(
+            K[[0, 1, 0, 1], [0, 1, 2, 2]], K_true[[0, 1, 0, 1], [0, 1, 2, 2]], rtol=0.01
+        )
+        assert _theta_d_error_px(K, D, K_true, D_true) < 1.0
+    assert _angle_deg(rig.R @ truth.R.T) < 0.1
+    assert np.linalg.norm(rig.T - truth.T) < 0.02 * np.linalg.norm(truth.T)
+    assert np.median(rectified_corner_dy(rig, left, right)) <= 0.8
+    # the rectification maps (cv2.fisheye.initUndistortRectifyMap) put the board's rows on image rows
+    image_left = cv2.imread(str(left.paths[0]), cv2.IMREAD_GRAYSCALE)
+    image_right = cv2.imread(str(right.paths[0]), cv2.IMREAD_GRAYSCALE)
+    out_left, out_right = Rectifier(rig).rectify(image_left, image_right)
+    a, b = detect_board(out_left, fr.BOARD), detect_board(out_right, fr.BOARD)
+    assert a is not None and b is not None
+    assert np.median(np.abs(a.image_points[:, 1] - b.image_points[:, 1])) <= 0.8
+
+
+def test_fisheye_mono_calibration_and_the_pinhole_warning(fisheye_rig):
+    fr, _, left, _ = fisheye_rig
+    result = calibrate_camera(left, "left", model="fisheye")
+    assert result.camera.model == "fisheye" and result.rms < 0.3 and result.rejected == {}
+    np.testing.assert_allclose(
+        result.camera.K[[0, 1, 0, 1], [0, 1, 2, 2]], fr.RIG.K1[[0, 1, 0, 1], [0, 1, 2, 2]], rtol=0.01
+    )
+    assert _theta_d_error_px(result.camera.K, result.camera.dist, fr.RIG.K1, fr.RIG.D1) < 1.0
+    assert result.std_intrinsics is None  # cv2.fisheye does not estimate them
+
+
+def test_calibration_warnings_name_the_cause():
+    from epipolar.stereo.calibrate import calibration_warnings
+
+    assert calibration_warnings(2, 29, 0.9, 0.3, "pinhole", "left") == []
+    (many,) = calibration_warnings(16, 29, 0.9, 0.3, "pinhole", "right")
+    assert "16 of 29 views rejected" in many and "--model fisheye" in many
+    (high,) = calibration_warnings(0, 29, 0.9, 3.5, "pinhole", "right")
+    assert "RMS 3.50 px is high" in high
+    assert "--model pinhole" in calibration_warnings(5, 20, 0.9, 0.3, "fisheye", "left")[0]
+
+
+def test_standard_errors_and_per_view_errors_are_reported(rendered_rig, tmp_path):
+    folder, lefts, rights, left_paths, right_paths = rendered_rig
+    result = calibrate_camera(detect_views(left_paths, BOARD))
+    std = result.std_intrinsics
+    assert list(std)[:4] == ["fx", "fy", "cx", "cy"] and len(std) == 9
+    assert all(v > 0 for v in std.values()) and std["fx"] < 0.01 * result.camera.fx
+    rig = calibrate_stereo(detect_views(left_paths, BOARD), detect_views(right_paths, BOARD))
+    path = save_rig(rig, tmp_path / "rig.yaml")
+    storage = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
+    node = storage.getNode("std_intrinsics1")
+    assert node.isMap() and node.getNode("fx").real() == pytest.approx(rig.info["std_intrinsics1"]["fx"])
+    names = storage.getNode("view_names")
+    assert names.size() == 10 and names.at(0).string() == left_paths[0].name
+    assert storage.getNode("distortion_model").string() == "pinhole"
+    storage.release()

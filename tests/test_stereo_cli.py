@@ -317,3 +317,34 @@ def test_identical_images_are_refused_by_rectify_and_depth(rectified_files, tmp_
     flat = invoke("depth", folder / "left.png", folder / "left.png", "--rectified",
                   "--focal", 500, "--baseline", 0.1, "-o", tmp_path / "d")  # fmt: skip
     assert flat.exit_code == 2 and "no disparity" in flat.output and not (tmp_path / "d").exists()
+
+
+def test_fisheye_rig_through_the_cli(tmp_path):
+    import fisheye_render as fr
+
+    texture, to_texture = fr.chessboard_texture(fr.BOARD)
+    for i, (R_board, t_board) in enumerate(fr.board_poses(12, seed=11)):
+        for side, name in ((1, "left"), (2, "right")):
+            image = fr.render_view(side, R_board, t_board, texture, to_texture)
+            cv2.imwrite(str(tmp_path / f"{name}{i:02d}.png"), image)
+    out = tmp_path / "rig.yaml"
+    result = invoke("calibrate", "--model", "fisheye", "--left", f"{tmp_path}/left*.png",
+                    "--right", f"{tmp_path}/right*.png", "-o", out)  # fmt: skip
+    assert result.exit_code == 0, result.output
+    assert "standard errors not available for the fisheye model" in result.output
+    assert "warning" not in result.output
+    from epipolar.stereo.rig import load_rig
+
+    rig = load_rig(out)
+    assert rig.model == "fisheye" and rig.rms < 0.3
+    mono = invoke("calibrate", "--left", f"{tmp_path}/left*.png", "-o", tmp_path / "pinhole.yaml")
+    assert mono.exit_code == 0 and "camera standard errors: fx" in mono.output
+    rect = tmp_path / "rect"
+    result = invoke("rectify", tmp_path / "left00.png", tmp_path / "right00.png", "--rig", out, "-o", rect)
+    assert result.exit_code == 0, result.output
+    left = cv2.imread(str(rect / "left_rectified.png"), cv2.IMREAD_GRAYSCALE)
+    right = cv2.imread(str(rect / "right_rectified.png"), cv2.IMREAD_GRAYSCALE)
+    from epipolar.stereo.board import detect_board
+
+    a, b = detect_board(left, fr.BOARD), detect_board(right, fr.BOARD)
+    assert np.median(np.abs(a.image_points[:, 1] - b.image_points[:, 1])) <= 0.8
