@@ -308,7 +308,7 @@ def test_opencv_chessboard_set_targets(shared_data):
 @pytest.fixture(scope="module")
 def fisheye_rig(tmp_path_factory):
     """29 chessboard pairs (11-17 px squares) rendered through a simulated fisheye rig, written as PNG."""
-    import fisheye_render as fr
+    from epipolar.bench import fisheye as fr
 
     texture, to_texture = fr.chessboard_texture(fr.BOARD)
     poses = fr.board_poses(29, seed=5)

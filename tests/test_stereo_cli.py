@@ -320,7 +320,7 @@ def test_identical_images_are_refused_by_rectify_and_depth(rectified_files, tmp_
 
 
 def test_fisheye_rig_through_the_cli(tmp_path):
-    import fisheye_render as fr
+    from epipolar.bench import fisheye as fr
 
     texture, to_texture = fr.chessboard_texture(fr.BOARD)
     for i, (R_board, t_board) in enumerate(fr.board_poses(12, seed=11)):

@@ -1,5 +1,8 @@
 """Chessboard views through a simulated fisheye stereo rig (OpenCV's equidistant model), ray cast in NumPy.
 
+Used by the tests and ``benchmarks/fisheye_calibration.py``: a 960 x 600 rig with 11-17 px squares, the
+case where a fixed ``cornerSubPix`` window fails.
+
 Every pixel of a camera is sampled 2 x 2 times; each sample's ray comes from ``cv2.fisheye.undistortPoints``
 (the exact inverse of ``cv2.fisheye.projectPoints`` with the rig's K, D), is intersected with the board
 plane and reads a chessboard texture; the samples are averaged (area anti-aliasing) and blurred a little
