@@ -45,16 +45,10 @@ T_RIG = np.array([-0.1, 0.002, 0.001])  # cam2_from_cam1, metres
 
 def _chessboard_texture(board: Board, px: int = 40) -> tuple[np.ndarray, np.ndarray]:
     """White-margined chessboard image and the 3x3 map from its pixels to board coordinates (m)."""
-    squares_x, squares_y = board.cols + 1, board.rows + 1
-    texture = np.full(((squares_y + 2) * px, (squares_x + 2) * px), 255, np.uint8)
-    for i in range(squares_x):
-        for j in range(squares_y):
-            if (i + j) % 2 == 0:
-                texture[(j + 1) * px : (j + 2) * px, (i + 1) * px : (i + 2) * px] = 0
-    # The first inner corner is the pixel edge at 2 * px, i.e. pixel-centre coordinate 2 * px - 0.5.
-    s = board.square / px
-    to_board = np.array([[s, 0, (0.5 - 2 * px) * s], [0, s, (0.5 - 2 * px) * s], [0, 0, 1]])
-    return texture, to_board
+    from epipolar.bench.fisheye import chessboard_texture
+
+    texture, to_texture = chessboard_texture(board, px)
+    return texture, np.linalg.inv(to_texture)
 
 
 def _render(texture, to_board, K, R, t, size=SIZE):

@@ -339,6 +339,11 @@ def test_fisheye_rig_through_the_cli(tmp_path):
     assert rig.model == "fisheye" and rig.rms < 0.3
     mono = invoke("calibrate", "--left", f"{tmp_path}/left*.png", "-o", tmp_path / "pinhole.yaml")
     assert mono.exit_code == 0 and "camera standard errors: fx" in mono.output
+    storage = cv2.FileStorage(str(tmp_path / "pinhole.yaml"), cv2.FILE_STORAGE_READ)
+    assert storage.getNode("std_intrinsics").getNode("fx").real() > 0
+    assert storage.getNode("per_view_errors").mat().shape == (12, 1) and storage.getNode("rms").real() > 0
+    assert storage.getNode("view_names").at(0).string() == "left00.png"
+    storage.release()
     rect = tmp_path / "rect"
     result = invoke("rectify", tmp_path / "left00.png", tmp_path / "right00.png", "--rig", out, "-o", rect)
     assert result.exit_code == 0, result.output

@@ -122,17 +122,7 @@ def calibrate(
         if ros_dir is not None:
             ros_dir.mkdir(exist_ok=True)
             write_ros_camera_info(ros_camera_info(result.camera, "camera"), ros_dir / "camera.yaml")
-        if not quiet:
-            stderr.print(f"RMS {result.rms:.3f} px over {len(result.per_view_rms)} views")
-            views = ", ".join(f"{name} {error:.2f}" for name, error in result.per_view_rms.items())
-            stderr.print(f"per-view RMS px: {views}", highlight=False)
-            _print_std("camera", result.std_intrinsics)
-            for name, error in result.rejected.items():
-                stderr.print(f"rejected {name}: RMS {error:.2f} px (outlier view)")
-            for name in result.not_found:
-                stderr.print(f"no board in {name}")
-        for warning in result.warnings:
-            stderr.print(f"[yellow]warning:[/yellow] {warning}", highlight=False)
+        _print_mono_summary(result, quiet)
         return
     rig = calibrate_stereo(views_left, views_right, model.value)
     save_rig(rig, output)
@@ -145,8 +135,26 @@ def calibrate(
         write_ros_camera_info(
             ros_camera_info(rig.camera2, "right", rect["R2"], rect["P2"]), ros_dir / "right.yaml"
         )
+    _print_rig_summary(rig, quiet)
+
+
+def _print_mono_summary(result, quiet: bool) -> None:
     if not quiet:
-        info = rig.info
+        stderr.print(f"RMS {result.rms:.3f} px over {len(result.per_view_rms)} views")
+        views = ", ".join(f"{name} {error:.2f}" for name, error in result.per_view_rms.items())
+        stderr.print(f"per-view RMS px: {views}", highlight=False)
+        _print_std("camera", result.std_intrinsics)
+        for name, error in result.rejected.items():
+            stderr.print(f"rejected {name}: RMS {error:.2f} px (outlier view)")
+        for name in result.not_found:
+            stderr.print(f"no board in {name}")
+    for warning in result.warnings:  # warnings even with --quiet
+        stderr.print(f"[yellow]warning:[/yellow] {warning}", highlight=False)
+
+
+def _print_rig_summary(rig, quiet: bool) -> None:
+    info = rig.info
+    if not quiet:
         stderr.print(
             f"stereo RMS {rig.rms:.3f} px over {info['views']} pairs (left {info['rms_left']:.3f}, "
             f"right {info['rms_right']:.3f}); baseline {rig.baseline:.4g} (unit of --square)"
@@ -159,7 +167,7 @@ def calibrate(
             stderr.print(f"rejected {name}: {why} (outlier view)")
         for name in info["not_found"]:
             stderr.print(f"no board in both images of {name}")
-    for warning in rig.info["warnings"]:
+    for warning in info["warnings"]:  # warnings even with --quiet
         stderr.print(f"[yellow]warning:[/yellow] {warning}", highlight=False)
 
 

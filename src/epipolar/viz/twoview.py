@@ -305,7 +305,8 @@ def display_model(result: TwoViewResult) -> tuple[np.ndarray | None, ModelFit | 
     primary = result.diagnosis.metrics.get("model")
     fit_e, fit_f = result.models.get("E"), result.models.get("F")
     cams = result.inputs.get("camera1"), result.inputs.get("camera2")
-    undistorted = all(c is not None and not any(c.get("dist") or []) for c in cams)
+    pinhole = all(c is not None and c.get("model", "pinhole") == "pinhole" for c in cams)
+    undistorted = pinhole and not any(any(c.get("dist") or []) for c in cams)
     if primary == "E" and fit_e is not None and fit_e.ok and fit_e.matrix is not None and undistorted:
         F = fundamental_from_essential(fit_e.matrix, np.array(cams[0]["K"]), np.array(cams[1]["K"]))
         return F / np.linalg.norm(F), fit_e
