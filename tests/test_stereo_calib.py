@@ -397,7 +397,12 @@ def test_fisheye_mono_calibration_and_the_pinhole_warning(fisheye_rig):
         result.camera.K[[0, 1, 0, 1], [0, 1, 2, 2]], fr.RIG.K1[[0, 1, 0, 1], [0, 1, 2, 2]], rtol=0.01
     )
     assert _theta_d_error_px(result.camera.K, result.camera.dist, fr.RIG.K1, fr.RIG.D1) < 1.0
-    assert result.std_intrinsics is None  # cv2.fisheye does not estimate them
+    # standard errors from the Jacobian: the true values lie within a few of them
+    std = result.std_intrinsics
+    assert list(std) == ["fx", "fy", "cx", "cy", "k1", "k2", "k3", "k4"]
+    for index, name in ((0, "fx"), (1, "fy"), (2, "cx"), (3, "cy")):
+        i, j = ((0, 0), (1, 1), (0, 2), (1, 2))[index]
+        assert 0 < std[name] < 2 and abs(result.camera.K[i, j] - fr.RIG.K1[i, j]) < 5 * std[name]
 
 
 def test_calibration_warnings_name_the_cause():

@@ -331,7 +331,7 @@ def test_fisheye_rig_through_the_cli(tmp_path):
     result = invoke("calibrate", "--model", "fisheye", "--left", f"{tmp_path}/left*.png",
                     "--right", f"{tmp_path}/right*.png", "-o", out)  # fmt: skip
     assert result.exit_code == 0, result.output
-    assert "standard errors not available for the fisheye model" in result.output
+    assert "left standard errors: fx" in result.output and "k4" in result.output
     assert "warning" not in result.output
     from epipolar.stereo.rig import load_rig
 

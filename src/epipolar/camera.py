@@ -227,7 +227,8 @@ class Camera:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> Camera:
-        """Inverse of :meth:`to_dict`: keys ``K`` (required), ``dist``, ``image_size``, ``name``, ``model``."""
+        """Inverse of :meth:`to_dict`: keys ``K`` (required), ``dist``, ``image_size``, ``name``,
+        ``model``."""
         if not isinstance(data, Mapping):
             raise CalibrationError(f"camera dict: expected a mapping, got {type(data).__name__}")
         allowed = {"K", "dist", "image_size", "name", "model"}

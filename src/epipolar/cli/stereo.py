@@ -186,7 +186,7 @@ def _mono_extras(result) -> dict:
 
 def _print_std(name: str, std: dict | None) -> None:
     if std is None:
-        stderr.print(f"{name}: standard errors not available for the fisheye model (cv2.fisheye)")
+        stderr.print(f"{name}: standard errors not available (the views do not determine them)")
         return
     values = ", ".join(f"{key} {value:.3g}" for key, value in std.items())
     stderr.print(f"{name} standard errors: {values}", highlight=False)

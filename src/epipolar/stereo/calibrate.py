@@ -3,9 +3,10 @@
 Pinhole lenses: ``calibrateCameraExtended`` per camera (standard errors of the intrinsics from its
 ``stdDeviationsIntrinsics``), then ``stereoCalibrateExtended`` starting from the two single-camera
 results (intrinsics refined too). Fisheye lenses (OpenCV's equidistant model, ``model="fisheye"``):
-``cv2.fisheye.calibrate`` / ``cv2.fisheye.stereoCalibrate`` from a rough K (``initCameraMatrix2D``)
-with CALIB_USE_INTRINSIC_GUESS, CALIB_RECOMPUTE_EXTRINSIC and CALIB_FIX_SKEW (they fail to converge
-from their own default guess on real fisheye boards).
+``cv2.fisheye.calibrate`` / ``cv2.fisheye.stereoCalibrate`` with CALIB_USE_INTRINSIC_GUESS,
+CALIB_RECOMPUTE_EXTRINSIC and CALIB_FIX_SKEW from rough K's (:func:`_rough_Ks`; the best fit is kept:
+cv2.fisheye's InitExtrinsics fails when the start is far off), standard errors by the same formula
+as OpenCV's on ``cv2.fisheye.projectPoints``' Jacobian.
 
 A view is an outlier when its RMS reprojection error exceeds ``max(OUTLIER_FACTOR * median,
 OUTLIER_FLOOR_PX)``: a blurred or mis-detected board shows up as one view with several times the
@@ -69,7 +70,8 @@ class CameraCalibration:
         rejected: {image name: RMS px} of the views rejected as outliers (error of the fit they left).
         not_found: names of images without a detected board.
         std_intrinsics: {"fx", "fy", "cx", "cy", "k1", ...: standard error} (px for K, unitless for
-            the coefficients); None for fisheye (cv2.fisheye does not estimate them).
+            the coefficients): OpenCV's for pinhole, from the Jacobian for fisheye; None when the
+            views do not determine them.
         warnings: one-line warnings (many rejected views, and why).
     """
 
@@ -119,6 +121,33 @@ def _view_rms(obj, img, rvec, tvec, K, D) -> float:
     return float(np.sqrt(np.mean(np.sum((projected.reshape(-1, 2) - img.reshape(-1, 2)) ** 2, axis=1))))
 
 
+def _fisheye_std(obj64, img64, K, D, rvecs, tvecs) -> dict[str, float] | None:
+    """Standard errors of fx, fy, cx, cy, k1..k4 from the Jacobian at the solution, the way
+    ``calibrateCameraExtended`` computes them for pinhole lenses: ``sigma^2 (J^T J)^-1`` with
+    ``sigma^2 = SSE / (residuals - parameters)`` (8 intrinsics + 6 per view)."""
+    views = len(obj64)
+    count = sum(len(o) for o in obj64)
+    JtJ = np.zeros((8 + 6 * views, 8 + 6 * views))
+    sse = 0.0
+    for v, (o, i, r, t) in enumerate(zip(obj64, img64, rvecs, tvecs, strict=True)):
+        projected, J = cv2.fisheye.projectPoints(o, r, t, K, D)
+        sse += float(np.sum((projected.reshape(-1, 2) - i.reshape(-1, 2)) ** 2))
+        # cv2.fisheye.projectPoints' Jacobian columns: f (2), c (2), k (4), rvec (3), tvec (3), skew (1)
+        blocks = np.hstack([J[:, :8], J[:, 8:14]])
+        columns = np.r_[np.arange(8), 8 + 6 * v + np.arange(6)]
+        JtJ[np.ix_(columns, columns)] += blocks.T @ blocks
+    dof = 2 * count - JtJ.shape[0]
+    if dof <= 0:
+        return None
+    try:
+        covariance = np.linalg.inv(JtJ) * (sse / dof)
+    except np.linalg.LinAlgError:
+        return None
+    std = np.sqrt(np.clip(np.diag(covariance)[:8], 0, None))
+    names = ("fx", "fy", "cx", "cy", "k1", "k2", "k3", "k4")
+    return {name: float(v) for name, v in zip(names, std, strict=True)}
+
+
 def _mono_fisheye(obj, img, size):
     obj64 = [o.reshape(-1, 1, 3).astype(np.float64) for o in obj]
     img64 = [i.reshape(-1, 1, 2).astype(np.float64) for i in img]
@@ -142,7 +171,7 @@ def _mono_fisheye(obj, img, size):
     errors = np.array(
         [_view_rms(o, i, r, t, K, D) for o, i, r, t in zip(obj64, img64, rvecs, tvecs, strict=True)]
     )
-    return rms, K, D.reshape(-1), errors, None
+    return rms, K, D.reshape(-1), errors, _fisheye_std(obj64, img64, K, D, rvecs, tvecs)
 
 
 def _need_views(count: int, what: str) -> None:
@@ -243,7 +272,7 @@ def calibrate_stereo(left: Views, right: Views, model: str = "pinhole") -> Stere
 
     The rig's ``info`` holds ``rms_left``, ``rms_right``, ``per_view_rms`` ({left name: [left px, right
     px]}), ``rejected`` (views dropped as outliers and why), ``not_found``, ``std_intrinsics1`` / ``2``
-    (standard errors of the single-camera fits, None for fisheye) and ``warnings``.
+    (standard errors of the single-camera fits) and ``warnings``.
     """
     model = check_model(model, "model")
     if len(left.paths) != len(right.paths):
