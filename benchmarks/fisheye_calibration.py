@@ -73,7 +73,8 @@ def theta_d_error(K, D, K_true, D_true) -> float:
 
 def row(name: str, model: str, detections, poses, folder: Path, views: int) -> str:
     errors = np.concatenate([corner_errors(detections[s], poses, s) for s in (1, 2)])
-    paths = {s: [folder / f"{'left' if s == 1 else 'right'}{i:02d}.png" for i in range(views)] for s in (1, 2)}
+    names = {1: "left", 2: "right"}
+    paths = {s: [folder / f"{names[s]}{i:02d}.png" for i in range(views)] for s in (1, 2)}
     left, right = (Views(paths[s], detections[s], fr.SIZE) for s in (1, 2))
     found = sum(a is not None and b is not None for a, b in zip(detections[1], detections[2], strict=True))
     head = f"| {name} | {model} | {np.median(errors):.3f} | {100 * np.mean(errors > 1):.1f} | "
@@ -89,7 +90,8 @@ def row(name: str, model: str, detections, poses, folder: Path, views: int) -> s
     )
     radius = "-"
     if model == "fisheye":
-        radius = f"{max(theta_d_error(rig.camera1.K, rig.camera1.dist, truth.K1, truth.D1), theta_d_error(rig.camera2.K, rig.camera2.dist, truth.K2, truth.D2)):.2f}"  # noqa: E501
+        error1 = theta_d_error(rig.camera1.K, rig.camera1.dist, truth.K1, truth.D1)
+        radius = f"{max(error1, theta_d_error(rig.camera2.K, rig.camera2.dist, truth.K2, truth.D2)):.2f}"
     t_error = np.linalg.norm(rig.T - truth.T) / np.linalg.norm(truth.T)
     dy = np.median(rectified_corner_dy(rig, left, right))
     return (
@@ -108,10 +110,12 @@ def main() -> None:
         poses, images = render(folder, args.views, args.seed)
         print(
             "| corner window | model | corner error median (px) | corners > 1 px (%) | pairs kept | rejected "
-            "| stereo RMS (px) | K error (%) | fisheye radius error (px) | T error (%) | rectified \\|dy\\| median (px) |"
+            "| stereo RMS (px) | K error (%) | fisheye radius error (px) | T error (%) "
+            "| rectified \\|dy\\| median (px) |"
         )
         print("|---|---|---|---|---|---|---|---|---|---|---|")
-        for name, detect in (("fixed 11 (anchor)", fixed_window), ("ours", lambda g: detect_board(g, fr.BOARD))):
+        ours = lambda gray: detect_board(gray, fr.BOARD)  # noqa: E731
+        for name, detect in (("fixed 11 (anchor)", fixed_window), ("ours", ours)):
             detections = {s: [detect(image) for image in images[s]] for s in (1, 2)}
             for model in ("pinhole", "fisheye"):
                 print(row(name, model, detections, poses, folder, args.views))

@@ -60,7 +60,9 @@ def read_kalibr(tree: Mapping[str, Any], p: Path) -> CalibrationFile:
 
 def _camera(entry: Mapping[str, Any], p: Path, name: str):
     for key in map(str, entry):
-        if key not in _KNOWN:
+        # Other keys (newer Kalibr versions add some) are ignored, but never one that may hold the
+        # lens: its values would otherwise be lost.
+        if key not in _KNOWN and any(word in key.lower() for word in ("dist", "intrinsic", "model")):
             raise CalibrationError(
                 f"{p}: {name}.{key}: unknown Kalibr key; expected {', '.join(sorted(_KNOWN))}"
             )
