@@ -277,6 +277,25 @@ def _opencv_camera_text(fmt: int, model: str | None = "fisheye", coeffs=EQUI, di
     return storage.releaseAndGetString()
 
 
+def test_opencv_tutorial_output_with_its_fisheye_flag(tmp_path):
+    # samples/cpp/tutorial_code/calib3d/camera_calibration writes fisheye_model 0 / 1
+    path = tmp_path / "out_camera_data.xml"
+    storage = cv2.FileStorage(str(path), cv2.FILE_STORAGE_WRITE)
+    storage.write("calibration_time", "Mon Dec 14 10:00:00 2026")
+    storage.write("nr_of_frames", 25)
+    storage.write("image_width", 752)
+    storage.write("image_height", 480)
+    storage.write("flags", 0)
+    storage.write("fisheye_model", 1)
+    storage.write("camera_matrix", K)
+    storage.write("distortion_coefficients", np.array(EQUI).reshape(4, 1))
+    storage.write("avg_reprojection_error", 0.21)
+    storage.write("per_view_reprojection_errors", np.full((25, 1), 0.2))
+    storage.release()
+    cam = load_camera(path)
+    assert cam.model == "fisheye" and np.allclose(cam.dist, EQUI) and cam.image_size == (752, 480)
+
+
 def test_gzip_yaml_written_by_opencv(tmp_path):
     path = tmp_path / "fisheye.yml.gz"
     storage = cv2.FileStorage(str(path), cv2.FILE_STORAGE_WRITE)  # OpenCV compresses '.gz' itself

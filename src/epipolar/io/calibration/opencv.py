@@ -40,10 +40,13 @@ SIZE_PAIRS = (("image_width", "image_height"), ("width", "height"))
 SIZE_KEYS = ("image_size", "imageSize")
 NAME_KEYS = ("camera_name", "name")
 MODEL_KEYS = ("distortion_model", "model")
+#: OpenCV's camera_calibration tutorial sample writes ``fisheye_model: 0 | 1`` beside the coefficients.
+FISHEYE_FLAG = "fisheye_model"
 FX_KEYS = ("fx", "fy", "cx", "cy")
 RIG_KEYS = ("R", "T", "rms")
 
 WANTED = set(K_KEYS + DIST_KEYS + SCALAR_DIST + SIZE_KEYS + NAME_KEYS + FX_KEYS + MODEL_KEYS + RIG_KEYS)
+WANTED.add(FISHEYE_FLAG)
 WANTED |= {key for pair in SIZE_PAIRS for key in pair}
 WANTED |= {key for keys in STEREO_KEYS.values() for group in keys for key in group}
 _ARRAY = re.compile(r"^array\('d',\s*\[(.*)\]\)$")
@@ -157,7 +160,7 @@ def read_keyed(tree: Mapping[str, Any], p: Path, kind: str) -> CalibrationFile:
 
 
 def _refuse_unknown_distortion(tree: Mapping[str, Any], p: Path) -> None:
-    known = set(DIST_KEYS) | set(SCALAR_DIST) | set(MODEL_KEYS) | {"D1", "D2"}
+    known = set(DIST_KEYS) | set(SCALAR_DIST) | set(MODEL_KEYS) | {"D1", "D2", FISHEYE_FLAG}
     for key in map(str, tree):
         low = key.lower()
         looks = ("dist" in low and "distance" not in low) or low in ("kc", "radial", "tangential")
@@ -193,6 +196,8 @@ def _camera(tree, p: Path, k_keys, d_keys, side: str | None):
         )
     model_key = _first(tree, MODEL_KEYS)
     model = None if model_key is None else lens_model(tree[model_key], p, model_key)
+    if model is None and isinstance(tree.get(FISHEYE_FLAG), (int, float)):
+        model = "fisheye" if tree[FISHEYE_FLAG] else "pinhole"
     d_key, dist = _distortion(tree, p, d_keys, model)
     if model is None:
         if dist.size == 4:
