@@ -364,6 +364,7 @@ def test_fisheye_projection_matches_opencv_and_normalize_inverts_it():
 def test_fisheye_with_zero_coefficients_is_still_equidistant():
     cam = _fisheye(dist=np.zeros(4))
     assert cam.has_distortion  # r = f * theta is not a pinhole's r = f * tan(theta)
+    assert _fisheye(dist=None) == cam
     X = np.array([[1.0, 0.0, 1.0]])  # 45 degrees
     assert cam.project(X)[0, 0] == pytest.approx(K_FISH[0, 2] + K_FISH[0, 0] * np.pi / 4)
 

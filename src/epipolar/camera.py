@@ -90,7 +90,8 @@ class Camera:
         copy, rescaled so that ``K[2, 2] == 1``.
     dist : ndarray of shape (k,)
         Distortion coefficients of ``model``: pinhole ``(k1, k2, p1, p2[, k3[, ...]])`` with k in
-        {0, 4, 5, 8, 12, 14}, empty (the default) meaning none; fisheye ``(k1, k2, k3, k4)``.
+        {0, 4, 5, 8, 12, 14}, empty (the default) meaning none; fisheye ``(k1, k2, k3, k4)`` (empty
+        is stored as four zeros: the plain equidistant projection).
         Read-only float64 copy; (1, k) and (k, 1) inputs are flattened.
     image_size : tuple of int (width, height) or None
         Size in pixels of the images the calibration is valid for; None when unknown.
@@ -113,6 +114,8 @@ class Camera:
         K = _as_calibration_error(check_intrinsics, self.K, "K")
         model = lens.check_model(self.model, "model")
         dist = _check_dist(self.dist, "dist")
+        if model == "fisheye" and dist.size == 0:
+            dist = np.zeros(4)  # no coefficients: the plain equidistant projection
         lens.check_length(dist, model, "dist")
         size = _check_image_size(self.image_size, "image_size")
         if not isinstance(self.name, str):
