@@ -353,3 +353,24 @@ def test_fisheye_rig_through_the_cli(tmp_path):
 
     a, b = detect_board(left, fr.BOARD), detect_board(right, fr.BOARD)
     assert np.median(np.abs(a.image_points[:, 1] - b.image_points[:, 1])) <= 0.8
+
+
+def test_depth_through_a_fisheye_rig(tmp_path):
+    from epipolar.bench import fisheye as fr
+    from epipolar.stereo.rig import StereoRig, save_rig
+
+    truth = fr.RIG
+    camera1 = Camera(truth.K1, truth.D1, fr.SIZE, "left", "fisheye")
+    camera2 = Camera(truth.K2, truth.D2, fr.SIZE, "right", "fisheye")
+    rig = save_rig(StereoRig(camera1, camera2, truth.R, truth.T), tmp_path / "rig.yaml")
+    texture, to_texture = fr.chessboard_texture(fr.BOARD)
+    R_board, t_board = np.eye(3), np.array([-0.1, -0.06, 0.5])  # a board facing camera 1, 0.5 m away
+    for side, name in ((1, "left"), (2, "right")):
+        image = fr.render_view(side, R_board, t_board, texture, to_texture)
+        cv2.imwrite(str(tmp_path / f"{name}.png"), image)
+    out = tmp_path / "out"
+    result = invoke("depth", tmp_path / "left.png", tmp_path / "right.png", "--rig", rig, "-o", out)
+    assert result.exit_code == 0, result.output
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["rectification_check"]["ok"] and summary["rectification_check"]["median_abs_dy_px"] < 0.8
+    assert summary["depth"]["median"] == pytest.approx(0.5, rel=0.03)
