@@ -20,6 +20,7 @@ import numpy as np
 
 from epipolar.camera import Camera
 from epipolar.errors import InputError
+from epipolar.io.colmap_pixels import from_colmap_pixels, to_colmap_pixels
 from epipolar.results import Matches
 
 #: COLMAP's largest image id + 1, the multiplier of its pair ids.
@@ -65,16 +66,6 @@ _SCHEMA = (
     "rows INTEGER NOT NULL, cols INTEGER NOT NULL, data BLOB, config INTEGER NOT NULL, "
     "F BLOB, E BLOB, H BLOB, qvec BLOB, tvec BLOB)",
 )
-
-
-def to_colmap_pixels(pts: np.ndarray) -> np.ndarray:
-    """OpenCV pixels (centre of the top-left pixel at 0, 0) to COLMAP's (at 0.5, 0.5): (N, 2) + 0.5."""
-    return np.asarray(pts, dtype=np.float64) + 0.5
-
-
-def from_colmap_pixels(pts: np.ndarray) -> np.ndarray:
-    """COLMAP pixels to OpenCV's: (N, 2) - 0.5 (the inverse of ``to_colmap_pixels``)."""
-    return np.asarray(pts, dtype=np.float64) - 0.5
 
 
 def pair_id(image_id1: int, image_id2: int) -> int:
