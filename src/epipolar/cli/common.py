@@ -11,6 +11,7 @@ from __future__ import annotations
 import functools
 import json
 import os
+import re
 import sys
 from enum import Enum
 from pathlib import Path
@@ -91,7 +92,7 @@ def guarded(command):
         except EpipolarError as exc:
             if state["debug"]:
                 raise
-            stderr.print(f"[red]error:[/red] {exc}", highlight=False, soft_wrap=True)
+            stderr.print(f"[red]error:[/red] {as_cli_message(exc)}", highlight=False, soft_wrap=True)
             raise typer.Exit(EXIT_INPUT) from None
         except Exception as exc:  # a bug of ours: still one line, and a way to see more
             if state["debug"]:
@@ -140,14 +141,40 @@ def load_cameras(camera: Path | None, K: str | None, camera2: Path | None, K2: s
     return cam1, cam2
 
 
-# Option fields whose command-line flag has another name; errors name the flag the user typed.
-_FLAG_OF_OPTION = {"threshold_px": "--threshold"}
+#: Library arguments and option fields whose command-line flag is not ``--`` + the name with dashes.
+_FLAG_OF_OPTION = {"threshold_px": "--threshold", "fill_holes": "--fill", "z_range": "--z-min, --z-max"}
+#: Library arguments (not option fields) that errors name and that are flags of some command: the
+#: one place where an argument name becomes the flag a user typed. Names not listed here (``left``,
+#: ``pts1``, ...) are left as they are: they are positional arguments or no flag at all.
+_ARGUMENT_FLAGS = {"rig", "calib", "camera", "every", "max_gap", "work", "z_range", "workers", "scheduler"}
+_NAMES = re.compile(r"^([a-z][a-z0-9_]*(?:, [a-z][a-z0-9_]*)*): ")
+
+
+def flag_of(name: str) -> str:
+    """The command-line flag of a library argument or option field (``max_gap`` -> ``--max-gap``)."""
+    return _FLAG_OF_OPTION.get(name, "--" + name.replace("_", "-"))
+
+
+def as_cli_message(exc: EpipolarError) -> str:
+    """The error's text with the argument names it starts with turned into flags.
+
+    Library errors start with the names of the arguments they are about (``"rig: calibrated for
+    ..."``). An ``OptionError`` names option fields, each a flag; other errors name a flag only
+    when every name is in ``_ARGUMENT_FLAGS``.
+    """
+    text = str(exc)
+    found = _NAMES.match(text)
+    if found is None:
+        return text
+    names = found.group(1).split(", ")
+    if not isinstance(exc, OptionError) and not all(name in _ARGUMENT_FLAGS for name in names):
+        return text
+    return ", ".join(flag_of(name) for name in names) + text[found.end(1) :]
 
 
 def as_cli_option_error(exc: OptionError) -> OptionError:
-    name, _, rest = str(exc).partition(":")
-    flag = _FLAG_OF_OPTION.get(name, "--" + name.replace("_", "-"))
-    return OptionError(f"{flag}:{rest}")
+    """The same OptionError naming the flag (``threshold_px: ...`` -> ``--threshold: ...``)."""
+    return OptionError(as_cli_message(exc))
 
 
 def analysis_options(preset: Enum | None, **flags: Any):
@@ -211,6 +238,9 @@ MaxPixelsOption = Annotated[
         "--max-pixels", min=1, help="Refuse images over this many pixels, from the header (default 100 MP)."
     ),
 ]
+
+QuietOption = Annotated[bool, typer.Option("--quiet", "-q", help="No summary.")]
+ScaleRigOption = Annotated[bool, typer.Option(help="Scale the rig to the images' resolution.")]
 
 # Analysis options shared by analyze, report, batch and sequence (None: the preset's value).
 FeaturesOption = Annotated[FeatureName | None, typer.Option(help="Detector.")]

@@ -20,6 +20,8 @@ from epipolar.cli.common import (
     Camera2Option,
     CameraOption,
     MaxPixelsOption,
+    QuietOption,
+    ScaleRigOption,
     app,
     as_cli_option_error,
     check_writable,
@@ -34,7 +36,7 @@ from epipolar.cli.files import (
     write_image,
     write_json_file,
 )
-from epipolar.errors import CalibrationError, InputError, OptionError
+from epipolar.errors import InputError, OptionError
 
 
 class Method(str, Enum):
@@ -73,7 +75,7 @@ def calibrate(
     dictionary: Annotated[str, typer.Option(help="ChArUco dictionary, e.g. 5x5_100.")] = "5x5_100",
     ros_dir: Annotated[Path | None, typer.Option(help="Also write ROS camera_info YAML files here.")] = None,
     max_pixels: MaxPixelsOption = 100_000_000,
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No summary.")] = False,
+    quiet: QuietOption = False,
 ) -> None:
     """Calibrate a camera (--left) or a stereo rig (--left and --right) from board images."""
     from rich.progress import Progress
@@ -155,110 +157,82 @@ def rectify(
     right: Annotated[Path, typer.Argument(help="Right image.", show_default=False)],
     output: Annotated[Path, typer.Option("--output", "-o", help="Folder for the results.")],
     rig: Annotated[Path | None, typer.Option(help="Stereo calibration (epipolar calibrate).")] = None,
-    scale_rig: Annotated[bool, typer.Option(help="Scale the rig to the images' resolution.")] = False,
+    scale_rig: ScaleRigOption = False,
     camera: CameraOption = None,
     camera2: Camera2Option = None,
     step: Annotated[int, typer.Option(help="Overlay line spacing, px.")] = 32,
     max_pixels: MaxPixelsOption = 100_000_000,
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No summary.")] = False,
+    quiet: QuietOption = False,
 ) -> None:
     """Rectify a pair with a calibrated rig, or from F when no --rig is given, and check |dy|.
 
     Without --rig, --camera / --camera2 (when given) undistort the images and matches first.
     """
     from epipolar.io.images import load_image
-    from epipolar.stereo.rectify import check_pair_size, check_rectified, rectifier_for
+    from epipolar.stereo.pipeline import rectify_from_fundamental, rectify_with_rig
+    from epipolar.stereo.rectify import check_pair_size
     from epipolar.viz.stereo import draw_rectified_pair
 
     check_output_folder(output)
     image_left, image_right = load_image(left, "left"), load_image(right, "right")
     check_pair_size(image_left, image_right)
     height, width = image_left.shape[:2]
-    summary: dict = {}
     if rig is not None and (camera is not None or camera2 is not None):
         raise OptionError("--rig, --camera: the rig holds the cameras; give one or the other")
     if rig is not None:
-        the_rig = _load_rig(rig, width, height, scale_rig)
-        out_left, out_right = rectifier_for(the_rig).rectify(image_left, image_right)
-        check = check_rectified(out_left, out_right, what="rig")
-        summary.update(mode="calibrated", check=check.to_dict())
-        reasons = check.reasons
+        result = rectify_with_rig(image_left, image_right, _load_rig(rig, width, height, scale_rig))
     else:
         camera1, camera2_ = load_cameras(camera, None, camera2, None)
-        out_left, out_right, summary = _rectify_from_f(image_left, image_right, camera1, camera2_ or camera1)
-        reasons = summary["reasons"]
+        result = rectify_from_fundamental(image_left, image_right, camera1, camera2_)
     with staged_output(output) as folder:
-        write_image(folder / "left_rectified.png", out_left)
-        write_image(folder / "right_rectified.png", out_right)
-        write_image(folder / "overlay.png", draw_rectified_pair(out_left, out_right, step))
-        write_json_file(folder / "summary.json", {**summary, "ok": not reasons, "reasons": reasons})
+        write_image(folder / "left_rectified.png", result.left)
+        write_image(folder / "right_rectified.png", result.right)
+        write_image(folder / "overlay.png", draw_rectified_pair(result.left, result.right, step))
+        write_json_file(folder / "summary.json", result.to_dict())
     if not quiet:
-        stats = summary["check"]
+        stats = result.check
         if stats.get("median_abs_dy_px") is not None:
             stderr.print(
                 f"|dy| median {stats['median_abs_dy_px']:.2f} px, 90% {stats['p90_abs_dy_px']:.2f} px "
                 f"over {stats['matches']} matches"
             )
-        for reason in reasons:
-            stderr.print(f"[yellow]warning:[/yellow] {reason}", highlight=False)
-    raise typer.Exit(EXIT_GATE if reasons else EXIT_RELIABLE)
+        _print_warnings(result.reasons)
+    raise typer.Exit(EXIT_RELIABLE if result.ok else EXIT_GATE)
 
 
-#: No epipolar geometry at all: rectifying from F would warp by an arbitrary matrix (refused).
-_NO_EPIPOLAR_GEOMETRY = {"degenerate", "watermark", "panoramic", "no_overlap"}
-#: F is ill-conditioned (a dominant plane): the result is written, with a warning (exit 1).
-_ILL_POSED_F = {"planar", "planar_or_panoramic"}
+def _print_warnings(reasons) -> None:
+    for reason in reasons:
+        stderr.print(f"[yellow]warning:[/yellow] {reason}", highlight=False)
 
 
-def _epipolar_geometry_warnings(image_left, image_right, camera1, camera2, matches) -> list[str]:
-    """Run the diagnosis on these matches: refuse a pair whose F means nothing (identical images, a
-    pure rotation), warn when a plane dominates. OpenCV would return homographies in any case."""
-    from epipolar.stereo.rectify import RectificationError
-    from epipolar.twoview import analyze
-
-    diagnosis = analyze(image_left, image_right, camera1, camera2, matches=matches).diagnosis
-    failed = next((r.message for r in diagnosis.failed if r.severity == "fail"), "")
-    if diagnosis.configuration in _NO_EPIPOLAR_GEOMETRY:
-        raise RectificationError(
-            f"the pair has no epipolar geometry to rectify with ({diagnosis.configuration}: {failed}) "
-            "- use a pair with a baseline, or --rig with the stereo calibration"
+def _check_depth_flags(rig, rectified, calib, focal, baseline, z_min, z_max) -> None:
+    """The combinations of ``depth``'s flags that mean nothing."""
+    if (rig is None) == (not rectified):
+        raise OptionError(
+            "--rig, --rectified: give exactly one (a calibrated rig, or an already rectified pair)"
         )
-    if diagnosis.configuration in _ILL_POSED_F:
-        return [f"F is ill-conditioned ({diagnosis.configuration}): {failed} Check the overlay's rows."]
-    return []
+    if rig is not None and (calib or focal or baseline):
+        raise OptionError(
+            "--calib, --focal, --baseline: only with --rectified (the rig has its own calibration)"
+        )
+    if calib is not None and (focal is not None or baseline is not None):
+        raise OptionError("--calib, --focal/--baseline: give one or the other")
+    if (focal is None) != (baseline is None):
+        raise OptionError("--focal, --baseline: give both")
+    if z_min is not None and z_max is not None and z_min >= z_max:
+        raise OptionError(f"--z-min, --z-max: expected z_min < z_max, got {z_min} >= {z_max}")
 
 
-def _rectify_from_f(image_left: np.ndarray, image_right: np.ndarray, camera1=None, camera2=None):
-    from epipolar.estimation.fits import fit_fundamental
-    from epipolar.features import detect, match
-    from epipolar.io.images import to_gray
-    from epipolar.stereo.rectify import rectify_uncalibrated
+def _rectified_geometry(image_size, calib, focal, baseline, cx, cy, doffs, unit):
+    """The geometry the flags of a rectified pair give (None: disparity only)."""
+    from epipolar.io.middlebury import read_middlebury_calib
+    from epipolar.stereo.pipeline import geometry_of_middlebury, geometry_of_pair
 
-    features = [detect(to_gray(img), "sift", 4000) for img in (image_left, image_right)]
-    matches = match(*features, ratio=0.8)
-    if len(matches) < 8:
-        raise InputError(f"only {len(matches)} matches between the images: cannot estimate F to rectify")
-    # F of the undistorted pixels: rectify_uncalibrated undistorts images and points the same way.
-    pts1 = camera1.undistort_pixels(matches.pts1) if camera1 is not None else matches.pts1
-    pts2 = camera2.undistort_pixels(matches.pts2) if camera2 is not None else matches.pts2
-    geometry_warnings = _epipolar_geometry_warnings(image_left, image_right, camera1, camera2, matches)
-    fit = fit_fundamental(pts1, pts2, threshold=1.0)
-    if not fit.ok or fit.inliers.sum() < 8:
-        raise InputError(f"no fundamental matrix for this pair ({fit.message or 'too few inliers'})")
-    inl = fit.inliers
-    result = rectify_uncalibrated(
-        image_left, image_right, fit.matrix, matches.pts1[inl], matches.pts2[inl], camera1, camera2
-    )
-    summary = {
-        "mode": "uncalibrated",
-        "inliers": int(inl.sum()),
-        "check": result.check,
-        "distortion": result.distortion,
-        "H1": result.H1,
-        "H2": result.H2,
-        "reasons": geometry_warnings + list(result.reasons),
-    }
-    return result.left, result.right, summary
+    if calib is not None:
+        return geometry_of_middlebury(read_middlebury_calib(calib), image_size, name="calib")
+    if focal is not None:
+        return geometry_of_pair(image_size, focal, baseline, cx, cy, doffs, unit)
+    return None
 
 
 @app.command()
@@ -276,7 +250,7 @@ def depth(
     cy: Annotated[float | None, typer.Option(help="Principal point y, px (default: image centre).")] = None,
     doffs: Annotated[float, typer.Option(help="cx_right - cx_left of the rectified pair, px.")] = 0.0,
     unit: Annotated[Unit, typer.Option(help="Unit of --baseline and of the rig's T.")] = Unit.m,
-    scale_rig: Annotated[bool, typer.Option(help="Scale the rig to the images' resolution.")] = False,
+    scale_rig: ScaleRigOption = False,
     method: Annotated[Method, typer.Option(help="Matcher.")] = Method.sgbm,
     min_disparity: Annotated[int | None, typer.Option(help="Search from this disparity, px.")] = None,
     num_disparities: Annotated[int | None, typer.Option(help="Search width, px (multiple of 16).")] = None,
@@ -291,188 +265,86 @@ def depth(
         bool, typer.Option(help="Also write report.html: verdict, rectified pair, disparity, 3D view.")
     ] = False,
     max_pixels: MaxPixelsOption = 100_000_000,
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No summary.")] = False,
+    quiet: QuietOption = False,
 ) -> None:
     """Dense disparity, depth and a coloured point cloud of a stereo pair."""
     from epipolar.io.images import load_image
-    from epipolar.io.middlebury import read_middlebury_calib
-    from epipolar.io.pfm import write_pfm
-    from epipolar.io.ply import write_ply
-    from epipolar.stereo.disparity import DisparityOptions, compute_disparity
-    from epipolar.stereo.reconstruct import (
-        RectifiedGeometry,
-        depth_from_disparity,
-        depth_to_png16,
-        points_from_disparity,
-    )
-    from epipolar.stereo.rectify import RectificationError, check_pair_size, check_rectified, rectifier_for
-    from epipolar.stereo.sparse import match_pair
-    from epipolar.viz.stereo import draw_disparity
+    from epipolar.stereo.disparity import DisparityOptions
+    from epipolar.stereo.pipeline import depth_from_rectified, depth_from_rig
+    from epipolar.stereo.rectify import check_pair_size
 
     start_all = time.perf_counter()
-    timings: dict[str, float] = {}
-    if (rig is None) == (not rectified):
-        raise OptionError(
-            "--rig, --rectified: give exactly one (a calibrated rig, or an already rectified pair)"
-        )
-    if rig is not None and (calib or focal or baseline):
-        raise OptionError(
-            "--calib, --focal, --baseline: only with --rectified (the rig has its own calibration)"
-        )
-    if calib is not None and (focal is not None or baseline is not None):
-        raise OptionError("--calib, --focal/--baseline: give one or the other")
-    if (focal is None) != (baseline is None):
-        raise OptionError("--focal, --baseline: give both")
-    if z_min is not None and z_max is not None and z_min >= z_max:
-        raise OptionError(f"--z-min, --z-max: expected z_min < z_max, got {z_min} >= {z_max}")
-    try:
-        options = DisparityOptions(
-            method=method.value,
-            min_disparity=min_disparity,
-            num_disparities=num_disparities,
-            block_size=block_size,
-            wls=wls,
-            fill_holes=fill,
-        )
-    except InputError as exc:  # "num_disparities: ..." -> "--num-disparities: ..."
-        raise as_cli_option_error(OptionError(str(exc))) from None
-
+    _check_depth_flags(rig, rectified, calib, focal, baseline, z_min, z_max)
+    options = DisparityOptions(
+        method=method.value,
+        min_disparity=min_disparity,
+        num_disparities=num_disparities,
+        block_size=block_size,
+        wls=wls,
+        fill_holes=fill,
+    )
+    z_range = None
+    if z_min is not None or z_max is not None:
+        z_range = (z_min if z_min is not None else 0.0, z_max if z_max is not None else np.inf)
     check_output_folder(output)
     start = time.perf_counter()
     image_left, image_right = load_image(left, "left"), load_image(right, "right")
     check_pair_size(image_left, image_right)
     height, width = image_left.shape[:2]
-    timings["load_s"] = time.perf_counter() - start
-    geometry = None
-    summary: dict = {}
+    load_s = time.perf_counter() - start
     if rig is not None:
         the_rig = _load_rig(rig, width, height, scale_rig)
-        start = time.perf_counter()
-        image_left, image_right = rectifier_for(the_rig).rectify(image_left, image_right)
-        timings["rectify_s"] = time.perf_counter() - start
-        geometry = RectifiedGeometry.from_q(the_rig.rectification()["Q"], unit=unit.value)
-        summary["rig"] = str(rig)
+        result = depth_from_rig(image_left, image_right, the_rig, options, z_range, unit.value)
+        summary = {"rig": str(rig), **result.to_dict()}
     else:
-        if calib is not None:
-            mb = read_middlebury_calib(calib)
-            size = mb.camera0.image_size
-            if size is not None and size != (width, height):
-                raise CalibrationError(
-                    f"--calib: {calib} is for {size[0]}x{size[1]} images, these are {width}x{height}"
-                )
-            K = mb.camera0.K
-            geometry = RectifiedGeometry(mb.focal, K[0, 2], K[1, 2], mb.baseline, mb.doffs, "mm")
-        elif focal is not None:
-            geometry = RectifiedGeometry(
-                focal,
-                (width - 1) / 2 if cx is None else cx,
-                (height - 1) / 2 if cy is None else cy,
-                baseline,
-                doffs,
-                unit.value,
-            )
-    start = time.perf_counter()
-    matches = match_pair(image_left, image_right, 800, 2000, "sift")
-    check = check_rectified(image_left, image_right, matches, what="rig" if rig else "pair")
-    timings["check_s"] = time.perf_counter() - start
-    summary["rectification_check"] = check.to_dict()
-    if len(matches) and float(np.median(np.abs(matches.pts_left[:, 0] - matches.pts_right[:, 0]))) < 0.5:
-        raise RectificationError(
-            "the matches show no disparity (median |dx| < 0.5 px): the same image twice, or a scene too "
-            "far for this baseline - no depth can be computed"
-        )
-    if rectified and not check.ok:
-        raise RectificationError(
-            "--rectified: the pair does not look rectified: "
-            + "; ".join(check.reasons)
-            + " (pass --rig with the stereo calibration instead)"
-        )
-    result = compute_disparity(image_left, image_right, options, matches=matches)
-    timings.update({f"disparity_{k}": v for k, v in result.timings.items() if k != "total_s"})
-    disparity = result.disparity
-    z_range = None
-    if z_min is not None or z_max is not None:
-        z_range = (z_min if z_min is not None else 0.0, z_max if z_max is not None else np.inf)
-    start = time.perf_counter()
-    depth_map = depth_from_disparity(disparity, geometry, z_range) if geometry else None
-    if geometry is not None:
-        points, colors = points_from_disparity(disparity, geometry, image_left, z_range)
-    else:  # no calibration: the point cloud is in (x px, y px, disparity px) for inspection
-        valid = np.isfinite(disparity)
-        ys, xs = np.nonzero(valid)
-        points = np.stack([xs, ys, disparity[valid]], axis=1).astype(np.float32)
-        rgb = image_left[..., ::-1] if image_left.ndim == 3 else np.repeat(image_left[..., None], 3, 2)
-        colors = np.ascontiguousarray(rgb[valid])
-    timings["depth_s"] = time.perf_counter() - start
-    summary.update(
-        image_size=[width, height],
-        disparity_range={
-            "min_disparity": result.min_disparity,
-            "num_disparities": result.num_disparities,
-            "max_disparity": result.min_disparity + result.num_disparities - 1,
-            "source": result.range_source,
-            "sparse": result.sparse,
-        },
-        method=method.value,
-        density=result.density,
-        measured_density=float(result.measured.mean()),
-        points=int(len(points)),
-    )
-    if geometry is not None:
-        finite = depth_map[np.isfinite(depth_map)]
-        summary["geometry"] = {
-            "focal_px": geometry.focal,
-            "cx_px": geometry.cx,
-            "cy_px": geometry.cy,
-            "baseline": geometry.baseline,
-            "doffs_px": geometry.doffs,
-            "unit": geometry.unit,
-        }
-        summary["depth"] = {
-            "unit": geometry.unit,
-            "median": float(np.median(finite)) if finite.size else None,
-            "min": float(finite.min()) if finite.size else None,
-            "max": float(finite.max()) if finite.size else None,
-        }
+        geometry = _rectified_geometry((width, height), calib, focal, baseline, cx, cy, doffs, unit.value)
+        result = depth_from_rectified(image_left, image_right, geometry, options, z_range)
+        summary = result.to_dict()
+    timings = summary["timings"] = {"load_s": load_s, **summary["timings"]}
     with staged_output(output) as folder:
         start = time.perf_counter()
-        write_pfm(folder / "disparity.pfm", disparity)
-        write_image(folder / "disparity.png", draw_disparity(disparity))
-        if depth_map is not None:
-            write_pfm(folder / "depth.pfm", depth_map)
-            write_image(folder / "depth.png", depth_to_png16(depth_map, geometry.unit))
-        write_ply(folder / "points.ply", points, colors)
-        if rig is not None:
-            write_image(folder / "left_rectified.png", image_left)
+        _write_depth_files(folder, result, rectified_by_rig=rig is not None)
         timings["write_s"] = time.perf_counter() - start
         if report:
             start = time.perf_counter()
-            names = (str(left), str(right))
-            _write_depth_report(
-                folder / "report.html", (image_left, image_right), names, disparity, geometry, summary
-            )
+            _write_depth_report(folder / "report.html", result, (str(left), str(right)), summary)
             timings["report_s"] = time.perf_counter() - start
         timings["total_s"] = time.perf_counter() - start_all
-        summary["timings"] = timings
         write_json_file(folder / "summary.json", summary)
     if not quiet:
         r = summary["disparity_range"]
         stderr.print(
             f"disparity {r['min_disparity']}..{r['max_disparity']} px ({r['source']}), density "
-            f"{100 * result.density:.1f} % (measured {100 * summary['measured_density']:.1f} %), "
-            f"{len(points)} points, {timings['total_s']:.2f} s"
+            f"{100 * summary['density']:.1f} % (measured {100 * summary['measured_density']:.1f} %), "
+            f"{summary['points']} points, {timings['total_s']:.2f} s"
         )
-        for reason in check.reasons:
-            stderr.print(f"[yellow]warning:[/yellow] {reason}", highlight=False)
-    raise typer.Exit(EXIT_GATE if not check.ok else EXIT_RELIABLE)
+        _print_warnings(result.check.reasons)
+    raise typer.Exit(EXIT_RELIABLE if result.check.ok else EXIT_GATE)
 
 
-def _write_depth_report(path: Path, pair, names, disparity, geometry, summary: dict) -> None:
+def _write_depth_files(folder: Path, result, rectified_by_rig: bool) -> None:
+    from epipolar.io.pfm import write_pfm
+    from epipolar.io.ply import write_ply
+    from epipolar.stereo.reconstruct import depth_to_png16
+    from epipolar.viz.stereo import draw_disparity
+
+    disparity = result.disparity.disparity
+    write_pfm(folder / "disparity.pfm", disparity)
+    write_image(folder / "disparity.png", draw_disparity(disparity))
+    if result.depth is not None:
+        write_pfm(folder / "depth.pfm", result.depth)
+        write_image(folder / "depth.png", depth_to_png16(result.depth, result.geometry.unit))
+    write_ply(folder / "points.ply", result.points, result.colors)
+    if rectified_by_rig:
+        write_image(folder / "left_rectified.png", result.left)
+
+
+def _write_depth_report(path: Path, result, names, summary: dict) -> None:
     """The HTML report of ``depth``: the rectified pair analyzed as two views, plus disparity."""
-    left, right = pair
     from epipolar.camera import Camera
     from epipolar.report.html import write_stereo_report
 
+    left, right, geometry = result.left, result.right, result.geometry
     cameras = None
     if geometry is not None:
         height, width = left.shape[:2]
@@ -487,4 +359,5 @@ def _write_depth_report(path: Path, pair, names, disparity, geometry, summary: d
         f"density {100 * summary['density']:.1f} % after hole filling, "
         f"{100 * summary['measured_density']:.1f} % measured."
     )
+    disparity = result.disparity.disparity
     write_stereo_report(path, left, right, disparity, cameras=cameras, names=names, note=note)

@@ -6,6 +6,16 @@ float32 px with NaN where invalid; a rig's ``R, T`` are cam2_from_cam1.
 
 from epipolar.stereo.calibrate import Board, calibrate_camera, calibrate_stereo, detect_board, detect_views
 from epipolar.stereo.disparity import DisparityOptions, DisparityResult, compute_disparity, fill_holes
+from epipolar.stereo.pipeline import (
+    DepthResult,
+    RectificationResult,
+    depth_from_rectified,
+    depth_from_rig,
+    geometry_of_middlebury,
+    geometry_of_pair,
+    rectify_from_fundamental,
+    rectify_with_rig,
+)
 from epipolar.stereo.reconstruct import (
     RectifiedGeometry,
     depth_from_disparity,
@@ -25,6 +35,8 @@ from epipolar.stereo.sparse import RectifiedMatches, match_pair
 
 __all__ = [
     "Board",
+    "DepthResult",
+    "RectificationResult",
     "DisparityOptions",
     "DisparityResult",
     "RectificationCheck",
@@ -38,14 +50,20 @@ __all__ = [
     "check_rectified",
     "compute_disparity",
     "depth_from_disparity",
+    "depth_from_rectified",
+    "depth_from_rig",
     "depth_to_png16",
     "detect_board",
     "detect_views",
     "fill_holes",
+    "geometry_of_middlebury",
+    "geometry_of_pair",
     "load_rig",
     "match_pair",
     "points_from_disparity",
     "rectifier_for",
+    "rectify_from_fundamental",
+    "rectify_with_rig",
     "rectify_uncalibrated",
     "save_rig",
 ]
