@@ -9,7 +9,6 @@ Conventions (pose ``cam2_from_cam1``, ``x2^T F x1 = 0``): docs/conventions.md.
 
 from __future__ import annotations
 
-import numbers
 from dataclasses import dataclass
 
 import numpy as np
@@ -23,7 +22,7 @@ from epipolar.geometry.epipolar import (
 )
 from epipolar.geometry.homography import transfer_distance
 from epipolar.geometry.pose import rotation_from_axis_angle
-from epipolar.validation import check_positive
+from epipolar.validation import check_integer, check_positive
 
 # Outliers are at least this far (px) from the true model, so that no threshold a user would pick
 # (1-4 px is usual) can mistake one for an inlier.
@@ -221,12 +220,6 @@ def _place_outliers(
     )
 
 
-def _check_int(value: object, name: str, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < minimum:
-        raise InputError(f"{name}: expected an integer >= {minimum}, got {value!r}")
-    return int(value)
-
-
 def make_scene(
     seed: int,
     n_points: int = 200,
@@ -285,7 +278,7 @@ def make_scene(
     InputError
         For invalid arguments, or when the cameras share too little view to place the points.
     """
-    n_points = _check_int(n_points, "n_points", 1)
+    n_points = check_integer(n_points, "n_points", 1)
     noise_px = check_positive(noise_px, "noise_px", allow_zero=True)
     outlier_ratio = check_positive(outlier_ratio, "outlier_ratio", allow_zero=True)
     if outlier_ratio > 1:
@@ -297,7 +290,7 @@ def make_scene(
     if np.shape(image_size) != (2,):
         raise InputError(f"image_size: expected a pair (width, height), got {image_size!r}")
     near, far = (check_positive(v, "depth_range") for v in depth_range)
-    width, height = (_check_int(v, "image_size", 2) for v in image_size)
+    width, height = (check_integer(v, "image_size", 2) for v in image_size)
     if not near < far:
         raise InputError(f"depth_range: expected near < far, got {tuple(depth_range)!r}")
     focal = check_positive(focal, "focal")

@@ -25,7 +25,7 @@ from epipolar.estimation.backends import RansacSettings
 from epipolar.estimation.fits import MIN_POINTS, fit_essential, fit_fundamental, get_backend
 from epipolar.estimation.pose_recovery import recover_pose
 from epipolar.results import ModelFit, Pose, jsonify
-from epipolar.validation import check_point_pair, check_positive
+from epipolar.validation import check_integer, check_point_pair, check_positive
 
 
 @dataclass(frozen=True, eq=False)
@@ -241,6 +241,4 @@ def _camera(value: Any, name: str) -> Camera:
 
 
 def _seed(seed: Any) -> int:
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed <= MAX_SEED:
-        raise InputError(f"seed: expected an integer in [0, {MAX_SEED}], got {seed!r}")
-    return int(seed)
+    return check_integer(seed, "seed", 0, MAX_SEED)

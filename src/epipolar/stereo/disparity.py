@@ -24,7 +24,7 @@ docs/benchmarks.md):
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field
 from typing import Literal
 
 import cv2
@@ -33,6 +33,7 @@ import numpy as np
 from epipolar.errors import InputError, OptionError
 from epipolar.io.images import to_gray
 from epipolar.stereo.sparse import RectifiedMatches, match_pair
+from epipolar.validation import ranged, replace_options, validate
 
 #: Range used when sparse matching gives too little to go on (the guide's fixed 0-128).
 DEFAULT_RANGE = (0, 128)
@@ -65,29 +66,26 @@ class DisparityOptions:
     method: Literal["sgbm", "bm"] = "sgbm"
     min_disparity: int | None = None
     num_disparities: int | None = None
-    block_size: int = 5
+    block_size: int = ranged(5, 1)
     color: bool = False
-    uniqueness: int = 10
+    uniqueness: int = ranged(10, 0, 100)
     lr_max_diff: int = 1
-    speckle_window: int = 100
-    speckle_range: int = 2
+    speckle_window: int = ranged(100, 0)
+    speckle_range: int = ranged(2, 0)
     pad: bool = True
     fill_holes: bool = True
     wls: bool = False
-    wls_lambda: float = 8000.0
-    wls_sigma: float = 1.5
-    range_margin: float = 8.0
+    wls_lambda: float = ranged(8000.0, 0.0, None, closed="()")
+    wls_sigma: float = ranged(1.5, 0.0, None, closed="()")
+    range_margin: float = ranged(8.0, 0.0)
 
     def __post_init__(self) -> None:
-        if self.method not in ("sgbm", "bm"):
-            raise OptionError(f"method: expected 'sgbm' or 'bm', got {self.method!r}")
+        validate(self)
         if self.block_size < 1 or self.block_size % 2 == 0 or (self.method == "bm" and self.block_size < 5):
             raise OptionError(f"block_size: expected an odd size (>= 5 for bm), got {self.block_size}")
         if self.num_disparities is not None and (self.num_disparities <= 0 or self.num_disparities % 16):
             message = f"num_disparities: expected a positive multiple of 16, got {self.num_disparities}"
             raise OptionError(message)
-        if self.range_margin < 0:
-            raise OptionError(f"range_margin: expected >= 0, got {self.range_margin}")
 
 
 @dataclass(frozen=True)
@@ -160,13 +158,7 @@ def compute_disparity(
     Returns:
         DisparityResult with float32 px disparity (NaN invalid), a confidence map and timings.
     """
-    opts = options or DisparityOptions()
-    unknown = sorted(set(overrides) - {f.name for f in fields(DisparityOptions)})
-    if unknown:
-        raise OptionError(
-            f"{unknown[0]}: unknown disparity option (known: {', '.join(f.name for f in fields(opts))})"
-        )
-    opts = replace(opts, **overrides) if overrides else opts
+    opts = replace_options(options or DisparityOptions(), **overrides)
     if left.shape[:2] != right.shape[:2]:
         raise InputError(f"right: expected the left image's size {left.shape[:2]}, got {right.shape[:2]}")
     timings: dict[str, float] = {}

@@ -9,6 +9,7 @@ import numpy as np
 
 from epipolar.errors import InputError
 from epipolar.io.images import load_image
+from epipolar.validation import check_integer
 
 #: BGR colours used by every figure (OpenCV order).
 INLIER = (60, 190, 40)
@@ -61,9 +62,8 @@ def check_mask(mask: Any, n: int, name: str = "inliers") -> np.ndarray:
 
 
 def check_int(value: Any, name: str, minimum: int = 1) -> int:
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < minimum:
-        raise InputError(f"{name}: expected an integer >= {minimum}, got {value!r}")
-    return int(value)
+    """An integer drawing parameter >= ``minimum`` (``validation.check_integer``)."""
+    return check_integer(value, name, minimum)
 
 
 def clip_line(line: np.ndarray, width: int, height: int) -> tuple[np.ndarray, np.ndarray] | None:

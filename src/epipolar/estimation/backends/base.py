@@ -7,6 +7,8 @@ from typing import Protocol
 
 import numpy as np
 
+from epipolar.validation import MAX_SEED, ranged, validate
+
 
 @dataclass(frozen=True)
 class RansacSettings:
@@ -34,13 +36,16 @@ class RansacSettings:
             backend does not do it itself (OpenCV).
     """
 
-    seed: int = 0
-    confidence: float = 0.9999
-    max_iterations: int = 10000
-    min_iterations: int = 0
-    trials_multiplier: float = 1.0
+    seed: int = ranged(0, 0, MAX_SEED)
+    confidence: float = ranged(0.9999, 0.0, 1.0, closed="()", what="a probability in (0, 1)")
+    max_iterations: int = ranged(10000, 1)
+    min_iterations: int = ranged(0, 0)
+    trials_multiplier: float = ranged(1.0, 0.0, None, closed="()")
     progressive: bool = True
     refine: bool = True
+
+    def __post_init__(self) -> None:
+        validate(self)
 
 
 @dataclass(frozen=True)
