@@ -11,34 +11,27 @@ from rich.console import Console
 from epipolar.cli.common import (
     EXIT_GATE,
     EXIT_RELIABLE,
-    BackendOption,
     Camera2Option,
     CameraOption,
-    CrossCheckOption,
-    FeaturesOption,
     K2Option,
     KOption,
-    MaxFeaturesOption,
     MaxPixelsOption,
-    MaxSideOption,
-    PresetOption,
-    RatioOption,
-    SeedOption,
-    ThresholdOption,
-    TopKOption,
-    analysis_options,
+    QuietOption,
     app,
     check_writable,
     guarded,
     load_cameras,
     stderr,
+    with_analysis_flags,
     write_json,
 )
 from epipolar.cli.outputs import FiguresOption, check_figures_dir, write_outputs
+from epipolar.config import AnalyzeOptions
 
 
 @app.command()
 @guarded
+@with_analysis_flags()
 def analyze(
     image1: Annotated[Path, typer.Argument(help="First image.", show_default=False)],
     image2: Annotated[Path, typer.Argument(help="Second image.", show_default=False)],
@@ -46,16 +39,7 @@ def analyze(
     K: KOption = None,
     camera2: Camera2Option = None,
     K2: K2Option = None,
-    features: FeaturesOption = None,
-    max_features: MaxFeaturesOption = None,
-    max_image_side: MaxSideOption = None,
-    ratio: RatioOption = None,
-    cross_check: CrossCheckOption = False,
-    top_k: TopKOption = None,
-    threshold: ThresholdOption = None,
-    backend: BackendOption = None,
-    preset: PresetOption = None,
-    seed: SeedOption = None,
+    options: AnalyzeOptions = None,  # the analysis flags (with_analysis_flags)
     json_out: Annotated[
         str | None, typer.Option("--json", help="Write JSON to this file ('-' = stdout).")
     ] = None,
@@ -65,7 +49,7 @@ def analyze(
         typer.Option(help="When not reliable, retry once with the option change the failed checks suggest."),
     ] = False,
     max_pixels: MaxPixelsOption = 100_000_000,
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No summary.")] = False,
+    quiet: QuietOption = False,
     report: Annotated[str | None, typer.Option("--report", help="Also write the HTML report here.")] = None,
     figures: FiguresOption = None,
 ) -> None:
@@ -80,18 +64,6 @@ def analyze(
     check_writable(report, "--report", stdout_ok=False)
     check_figures_dir(figures)
     cam1, cam2 = load_cameras(camera, K, camera2, K2)
-    options = analysis_options(
-        preset,
-        features=features,
-        max_features=max_features,
-        max_image_side=max_image_side,
-        ratio=ratio,
-        cross_check=cross_check or None,
-        top_k=top_k,
-        threshold_px=threshold,
-        backend=backend,
-        seed=seed,
-    )
     result = run(str(image1), str(image2), cam1, cam2, options=options, retry=retry)
     if json_out is not None:
         write_json(result.to_dict(include_matrices=matrices), json_out)

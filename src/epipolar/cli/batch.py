@@ -23,28 +23,19 @@ from rich.text import Text
 from epipolar.cli.common import (
     EXIT_GATE,
     EXIT_RELIABLE,
-    BackendOption,
     CameraOption,
-    CrossCheckOption,
-    FeaturesOption,
     KOption,
-    MaxFeaturesOption,
     MaxPixelsOption,
-    MaxSideOption,
-    PresetOption,
-    RatioOption,
-    SeedOption,
-    ThresholdOption,
-    TopKOption,
-    analysis_options,
     app,
     check_writable,
     guarded,
     load_cameras,
     stderr,
+    with_analysis_flags,
     write_json,
 )
 from epipolar.cli.files import check_output_folder
+from epipolar.config import AnalyzeOptions
 from epipolar.errors import InputError
 
 
@@ -162,6 +153,7 @@ def print_summary(summary: dict[str, Any], console: Console) -> None:
 
 @app.command()
 @guarded
+@with_analysis_flags()
 def batch(
     pairs: Annotated[
         Path, typer.Argument(help="Pair list: 'name1 name2' lines (hloc) or a .csv.", show_default=False)
@@ -185,16 +177,7 @@ def batch(
     parquet: Annotated[Path | None, typer.Option(help="Also export the results table as Parquet.")] = None,
     retry_errors: Annotated[bool, typer.Option(help="Run the pairs whose row is an error again.")] = False,
     fail_on: Annotated[FailOn, typer.Option(help="Rows that make the exit code 1.")] = FailOn.error,
-    features: FeaturesOption = None,
-    max_features: MaxFeaturesOption = None,
-    max_image_side: MaxSideOption = None,
-    ratio: RatioOption = None,
-    cross_check: CrossCheckOption = False,
-    top_k: TopKOption = None,
-    threshold: ThresholdOption = None,
-    backend: BackendOption = None,
-    preset: PresetOption = None,
-    seed: SeedOption = None,
+    options: AnalyzeOptions = None,  # the analysis flags (with_analysis_flags)
     max_pixels: MaxPixelsOption = 100_000_000,
     quiet: QuietOption = False,
 ) -> None:
@@ -215,18 +198,6 @@ def batch(
         camera_set = load_camera_map(cameras)
     else:
         camera_set = CameraSet(default=load_cameras(camera, K, None, None)[0])
-    options = analysis_options(
-        preset,
-        features=features,
-        max_features=max_features,
-        max_image_side=max_image_side,
-        ratio=ratio,
-        cross_check=cross_check or None,
-        top_k=top_k,
-        threshold_px=threshold,
-        backend=backend,
-        seed=seed,
-    )
     with _Reporter(quiet, "pairs") as reporter:
         stats = run_batch(
             pair_list,
@@ -254,6 +225,7 @@ def batch(
 
 @app.command()
 @guarded
+@with_analysis_flags("features", "max_features", "max_image_side", "threshold", "backend", "preset", "seed")
 def sequence(
     frames: Annotated[
         Path, typer.Argument(help="A folder of frames (sorted by name) or a video.", show_default=False)
@@ -272,13 +244,7 @@ def sequence(
     every: Annotated[int, typer.Option(help="Use every N-th frame.")] = 1,
     workers: WorkersOption = None,
     scheduler: SchedulerOption = None,
-    features: FeaturesOption = None,
-    max_features: MaxFeaturesOption = None,
-    max_image_side: MaxSideOption = None,
-    threshold: ThresholdOption = None,
-    backend: BackendOption = None,
-    preset: PresetOption = None,
-    seed: SeedOption = None,
+    options: AnalyzeOptions = None,  # the analysis flags (with_analysis_flags)
     max_pixels: MaxPixelsOption = 100_000_000,
     quiet: QuietOption = False,
 ) -> None:
@@ -294,15 +260,6 @@ def sequence(
     if min_angle < 0:
         raise InputError(f"--min-angle: expected degrees >= 0, got {min_angle}")
     cam = load_cameras(camera, K, None, None)[0]
-    options = analysis_options(
-        preset,
-        features=features,
-        max_features=max_features,
-        max_image_side=max_image_side,
-        threshold_px=threshold,
-        backend=backend,
-        seed=seed,
-    )
     with _Reporter(quiet or json_out == "-", "pairs") as reporter:
         chosen, without, stats = select_initial_pairs(
             frames,

@@ -9,6 +9,7 @@ and is registered by importing that module in ``epipolar/cli/__init__.py``.
 from __future__ import annotations
 
 import functools
+import inspect
 import json
 import os
 import re
@@ -255,3 +256,55 @@ ThresholdOption = Annotated[float | None, typer.Option(help="Inlier threshold, p
 BackendOption = Annotated[BackendName | None, typer.Option(help="Robust estimator.")]
 PresetOption = Annotated[PresetName | None, typer.Option(help="Named option preset.")]
 SeedOption = Annotated[int | None, typer.Option(help="RANSAC seed.")]
+
+#: The analysis flags, declared once: parameter name -> (AnalyzeOptions field, annotation, default).
+#: ``preset`` is the base the other flags go on top of.
+ANALYSIS_FLAGS: dict[str, tuple[str, Any, Any]] = {
+    "features": ("features", FeaturesOption, None),
+    "max_features": ("max_features", MaxFeaturesOption, None),
+    "max_image_side": ("max_image_side", MaxSideOption, None),
+    "ratio": ("ratio", RatioOption, None),
+    "cross_check": ("cross_check", CrossCheckOption, False),
+    "top_k": ("top_k", TopKOption, None),
+    "threshold": ("threshold_px", ThresholdOption, None),
+    "backend": ("backend", BackendOption, None),
+    "preset": ("preset", PresetOption, None),
+    "seed": ("seed", SeedOption, None),
+}
+
+
+def with_analysis_flags(*names: str):
+    """Give a command the analysis flags (all of them, or those named) in place of its ``options``.
+
+    The command declares a parameter ``options``; the flags take its place in the signature Typer
+    reads, and the command is called with ``options`` = the ``AnalyzeOptions`` they ask for
+    (``analysis_options``): a flag not given keeps the preset's value.
+    """
+    chosen = names or tuple(ANALYSIS_FLAGS)
+
+    def decorate(command):
+        signature = inspect.signature(command, eval_str=True)
+        kind = inspect.Parameter.POSITIONAL_OR_KEYWORD  # Typer passes every parameter by name
+        flags = [
+            inspect.Parameter(name, kind, default=ANALYSIS_FLAGS[name][2], annotation=ANALYSIS_FLAGS[name][1])
+            for name in chosen
+        ]
+        params = []
+        for param in signature.parameters.values():
+            params += flags if param.name == "options" else [param]
+
+        @functools.wraps(command)
+        def wrapper(*args, **kwargs):
+            given = {ANALYSIS_FLAGS[name][0]: kwargs.pop(name, None) for name in chosen}
+            if given.get("cross_check") is False:
+                given["cross_check"] = None  # the flag's absence: the preset's value
+            preset = given.pop("preset", None)
+            return command(*args, options=analysis_options(preset, **given), **kwargs)
+
+        wrapper.__signature__ = signature.replace(parameters=params)
+        wrapper.__annotations__ = {p.name: p.annotation for p in params}
+        if signature.return_annotation is not inspect.Signature.empty:
+            wrapper.__annotations__["return"] = signature.return_annotation
+        return wrapper
+
+    return decorate

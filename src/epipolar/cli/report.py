@@ -11,32 +11,25 @@ from rich.console import Console
 from epipolar.cli.common import (
     EXIT_GATE,
     EXIT_RELIABLE,
-    BackendOption,
     Camera2Option,
     CameraOption,
-    CrossCheckOption,
-    FeaturesOption,
     K2Option,
     KOption,
-    MaxFeaturesOption,
     MaxPixelsOption,
-    MaxSideOption,
-    PresetOption,
-    RatioOption,
-    SeedOption,
-    ThresholdOption,
-    TopKOption,
-    analysis_options,
+    QuietOption,
     app,
     check_writable,
     guarded,
     load_cameras,
+    with_analysis_flags,
 )
 from epipolar.cli.outputs import FiguresOption, check_figures_dir, write_outputs
+from epipolar.config import AnalyzeOptions
 
 
 @app.command()
 @guarded
+@with_analysis_flags()
 def report(
     image1: Annotated[Path, typer.Argument(help="First image.", show_default=False)],
     image2: Annotated[Path, typer.Argument(help="Second image.", show_default=False)],
@@ -45,19 +38,10 @@ def report(
     K: KOption = None,
     camera2: Camera2Option = None,
     K2: K2Option = None,
-    features: FeaturesOption = None,
-    max_features: MaxFeaturesOption = None,
-    max_image_side: MaxSideOption = None,
-    ratio: RatioOption = None,
-    cross_check: CrossCheckOption = False,
-    top_k: TopKOption = None,
-    threshold: ThresholdOption = None,
-    backend: BackendOption = None,
-    preset: PresetOption = None,
-    seed: SeedOption = None,
+    options: AnalyzeOptions = None,  # the analysis flags (with_analysis_flags)
     figures: FiguresOption = None,
     max_pixels: MaxPixelsOption = 100_000_000,
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No summary.")] = False,
+    quiet: QuietOption = False,
 ) -> None:
     """Analyze two images and write one self-contained interactive HTML report.
 
@@ -71,18 +55,6 @@ def report(
     check_writable(output, "--output", stdout_ok=False)
     check_figures_dir(figures)
     cam1, cam2 = load_cameras(camera, K, camera2, K2)
-    options = analysis_options(
-        preset,
-        features=features,
-        max_features=max_features,
-        max_image_side=max_image_side,
-        ratio=ratio,
-        cross_check=cross_check or None,
-        top_k=top_k,
-        threshold_px=threshold,
-        backend=backend,
-        seed=seed,
-    )
     result = run(str(image1), str(image2), cam1, cam2, options=options)
     console = Console()
     if not quiet:
