@@ -18,6 +18,7 @@ import yaml
 
 from epipolar.camera import Camera
 from epipolar.errors import CalibrationError, InputError
+from epipolar.io.text import read_text
 
 _INLINE = {"fx", "fy", "cx", "cy", "dist", "width", "height"}
 
@@ -40,7 +41,7 @@ class CameraSet:
         if missing:
             more = f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""
             raise InputError(
-                f"--cameras: no camera for image {missing[0]!r}{more}; list it or add a '*' default"
+                f"cameras: no camera for image {missing[0]!r}{more}; list it or add a '*' default"
             )
 
 
@@ -49,18 +50,13 @@ def load_camera_map(path: str | Path) -> CameraSet:
     from epipolar.io.calibration import load_camera
 
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(f"--cameras: file not found: {p}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"--cameras: cannot read {p}: {getattr(exc, 'strerror', None) or exc}") from None
+    text = read_text(p, "cameras")
     try:
         tree = json.loads(text) if p.suffix.lower() == ".json" else yaml.safe_load(text)
     except (ValueError, yaml.YAMLError) as exc:
-        raise InputError(f"--cameras: {p} is not valid JSON / YAML: {str(exc).splitlines()[0]}") from None
+        raise InputError(f"cameras: {p} is not valid JSON / YAML: {str(exc).splitlines()[0]}") from None
     if not isinstance(tree, Mapping) or not tree:
-        raise InputError(f"--cameras: expected a mapping 'image name: camera' in {p}")
+        raise InputError(f"cameras: expected a mapping 'image name: camera' in {p}")
     cameras: dict[str, Camera] = {}
     loaded: dict[Path, Camera] = {}
     for name, value in tree.items():
@@ -73,7 +69,7 @@ def load_camera_map(path: str | Path) -> CameraSet:
             cameras[str(name)] = _inline(value, p, str(name))
         else:
             raise InputError(
-                f"--cameras: {p}: {name!r}: expected a calibration file name or {{fx, fy, cx, cy}}, "
+                f"cameras: {p}: {name!r}: expected a calibration file name or {{fx, fy, cx, cy}}, "
                 f"got {type(value).__name__}"
             )
     default = cameras.pop("*", None)
@@ -86,7 +82,7 @@ def _inline(value: Mapping[str, Any], p: Path, name: str) -> Camera:
     if unknown or missing:
         problem = f"unknown key(s) {', '.join(unknown)}" if unknown else f"missing {', '.join(missing)}"
         raise CalibrationError(
-            f"--cameras: {p}: {name!r}: {problem}; expected fx, fy, cx, cy[, dist, width, height]"
+            f"cameras: {p}: {name!r}: {problem}; expected fx, fy, cx, cy[, dist, width, height]"
         )
     size = (value["width"], value["height"]) if "width" in value and "height" in value else None
     return Camera.from_intrinsics(

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from epipolar.errors import InputError
+from epipolar.io.text import read_text
 
 _HEADERS = {("image1", "image2"), ("name1", "name2"), ("image0", "image1"), ("name0", "name1")}
 
@@ -39,12 +40,7 @@ def read_pairs(path: str | Path) -> list[Pair]:
         InputError naming the file and line of the first malformed line, or when no pair is listed.
     """
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(f"PAIRS: file not found: {p}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"PAIRS: cannot read {p}: {getattr(exc, 'strerror', None) or exc}") from None
+    text = read_text(p, "PAIRS")
     pairs = parse_pairs(text, csv_format=p.suffix.lower() == ".csv", source=str(p))
     if not pairs:
         raise InputError(f"PAIRS: expected at least one pair in {p}, found none")

@@ -11,19 +11,19 @@ from rich.console import Console
 from epipolar.cli.common import (
     EXIT_GATE,
     EXIT_RELIABLE,
-    Camera2Option,
-    CameraOption,
-    K2Option,
-    KOption,
-    MaxPixelsOption,
-    QuietOption,
     app,
     check_writable,
     guarded,
-    load_cameras,
     stderr,
-    with_analysis_flags,
     write_json,
+)
+from epipolar.cli.flags import (
+    Image1,
+    Image2,
+    MaxPixelsOption,
+    QuietOption,
+    with_analysis_flags,
+    with_camera_flags,
 )
 from epipolar.cli.outputs import FiguresOption, check_figures_dir, write_outputs
 from epipolar.config import AnalyzeOptions
@@ -31,14 +31,12 @@ from epipolar.config import AnalyzeOptions
 
 @app.command()
 @guarded
+@with_camera_flags()
 @with_analysis_flags()
 def analyze(
-    image1: Annotated[Path, typer.Argument(help="First image.", show_default=False)],
-    image2: Annotated[Path, typer.Argument(help="Second image.", show_default=False)],
-    camera: CameraOption = None,
-    K: KOption = None,
-    camera2: Camera2Option = None,
-    K2: K2Option = None,
+    image1: Image1,
+    image2: Image2,
+    cameras: tuple = (None, None),  # the camera flags (with_camera_flags)
     options: AnalyzeOptions = None,  # the analysis flags (with_analysis_flags)
     json_out: Annotated[
         str | None, typer.Option("--json", help="Write JSON to this file ('-' = stdout).")
@@ -63,7 +61,7 @@ def analyze(
     check_writable(json_out, "--json")
     check_writable(report, "--report", stdout_ok=False)
     check_figures_dir(figures)
-    cam1, cam2 = load_cameras(camera, K, camera2, K2)
+    cam1, cam2 = cameras
     result = run(str(image1), str(image2), cam1, cam2, options=options, retry=retry)
     if json_out is not None:
         write_json(result.to_dict(include_matrices=matrices), json_out)

@@ -23,18 +23,15 @@ from rich.text import Text
 from epipolar.cli.common import (
     EXIT_GATE,
     EXIT_RELIABLE,
-    CameraOption,
-    KOption,
-    MaxPixelsOption,
     app,
     check_writable,
     guarded,
     load_cameras,
     stderr,
-    with_analysis_flags,
     write_json,
 )
 from epipolar.cli.files import check_output_folder
+from epipolar.cli.flags import CameraOption, KOption, MaxPixelsOption, with_analysis_flags
 from epipolar.config import AnalyzeOptions
 from epipolar.errors import InputError
 

@@ -9,9 +9,7 @@ and is registered by importing that module in ``epipolar/cli/__init__.py``.
 from __future__ import annotations
 
 import functools
-import inspect
 import json
-import os
 import re
 import sys
 from enum import Enum
@@ -22,10 +20,7 @@ import typer
 from rich.console import Console
 from typer.core import TyperGroup
 
-from epipolar.config import PRESETS
 from epipolar.errors import EpipolarError, InputError, OptionError
-from epipolar.estimation.backends import BACKENDS
-from epipolar.features import DETECTORS
 
 
 class _OneLineUsageErrors(TyperGroup):
@@ -62,11 +57,6 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
     help="Two-view geometry you can trust: F / E / H, pose, points and a verdict.",
 )
-
-# Choices come from the registries, never from a second list.
-FeatureName = Enum("FeatureName", {name: name for name in DETECTORS}, type=str)
-BackendName = Enum("BackendName", {name: name for name in BACKENDS}, type=str)
-PresetName = Enum("PresetName", {name: name for name in PRESETS}, type=str)
 
 state = {"debug": False}
 stderr = Console(stderr=True)
@@ -147,7 +137,18 @@ _FLAG_OF_OPTION = {"threshold_px": "--threshold", "fill_holes": "--fill", "z_ran
 #: Library arguments (not option fields) that errors name and that are flags of some command: the
 #: one place where an argument name becomes the flag a user typed. Names not listed here (``left``,
 #: ``pts1``, ...) are left as they are: they are positional arguments or no flag at all.
-_ARGUMENT_FLAGS = {"rig", "calib", "camera", "every", "max_gap", "work", "z_range", "workers", "scheduler"}
+_ARGUMENT_FLAGS = {
+    "rig",
+    "calib",
+    "camera",
+    "cameras",
+    "every",
+    "max_gap",
+    "work",
+    "z_range",
+    "workers",
+    "scheduler",
+}
 _NAMES = re.compile(r"^([a-z][a-z0-9_]*(?:, [a-z][a-z0-9_]*)*): ")
 
 
@@ -201,14 +202,12 @@ def check_writable(destination: str | None, flag: str, stdout_ok: bool = True) -
         if not stdout_ok:
             raise InputError(f"{flag}: expected a file path ('-' means standard output only for --json)")
         return
+    from epipolar.cli.files import check_can_write
+
     path = Path(destination)
     if path.is_dir():
         raise InputError(f"{flag}: expected a file path, got a directory: {path}")
-    parent = path.parent if str(path.parent) else Path(".")
-    if not parent.is_dir():
-        raise InputError(f"{flag}: folder does not exist: {parent}")
-    if not os.access(parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
-        raise InputError(f"{flag}: cannot write {path}: permission denied")
+    check_can_write(path, flag)
 
 
 def write_json(payload: dict, destination: str) -> None:
@@ -223,88 +222,29 @@ def write_json(payload: dict, destination: str) -> None:
         raise InputError(f"--json: cannot write {destination}: {exc.strerror or exc}") from None
 
 
-# Camera options shared by every command that takes a pair of images.
-CameraOption = Annotated[
-    Path | None,
-    typer.Option("--camera", help="Calibration file of camera 1 (OpenCV YAML/XML, ROS camera_info, JSON)."),
-]
-KOption = Annotated[str | None, typer.Option("--K", help="Camera 1 intrinsics 'fx,fy,cx,cy'.")]
-Camera2Option = Annotated[
-    Path | None, typer.Option("--camera2", help="Calibration file of camera 2 (default: camera 1).")
-]
-K2Option = Annotated[str | None, typer.Option("--K2", help="Camera 2 intrinsics 'fx,fy,cx,cy'.")]
-MaxPixelsOption = Annotated[
-    int,
-    typer.Option(
-        "--max-pixels", min=1, help="Refuse images over this many pixels, from the header (default 100 MP)."
-    ),
-]
-
-QuietOption = Annotated[bool, typer.Option("--quiet", "-q", help="No summary.")]
-ScaleRigOption = Annotated[bool, typer.Option(help="Scale the rig to the images' resolution.")]
-
-# Analysis options shared by analyze, report, batch and sequence (None: the preset's value).
-FeaturesOption = Annotated[FeatureName | None, typer.Option(help="Detector.")]
-MaxFeaturesOption = Annotated[int | None, typer.Option(help="Feature budget per image.")]
-MaxSideOption = Annotated[
-    int | None, typer.Option(help="Detect on images downscaled to this longer side (px).")
-]
-RatioOption = Annotated[float | None, typer.Option(help="Lowe ratio-test bound (default 0.8).")]
-CrossCheckOption = Annotated[bool, typer.Option(help="Keep only mutual nearest-neighbour matches.")]
-TopKOption = Annotated[int | None, typer.Option(help="Keep at most K best matches before RANSAC.")]
-ThresholdOption = Annotated[float | None, typer.Option(help="Inlier threshold, px.")]
-BackendOption = Annotated[BackendName | None, typer.Option(help="Robust estimator.")]
-PresetOption = Annotated[PresetName | None, typer.Option(help="Named option preset.")]
-SeedOption = Annotated[int | None, typer.Option(help="RANSAC seed.")]
-
-#: The analysis flags, declared once: parameter name -> (AnalyzeOptions field, annotation, default).
-#: ``preset`` is the base the other flags go on top of.
-ANALYSIS_FLAGS: dict[str, tuple[str, Any, Any]] = {
-    "features": ("features", FeaturesOption, None),
-    "max_features": ("max_features", MaxFeaturesOption, None),
-    "max_image_side": ("max_image_side", MaxSideOption, None),
-    "ratio": ("ratio", RatioOption, None),
-    "cross_check": ("cross_check", CrossCheckOption, False),
-    "top_k": ("top_k", TopKOption, None),
-    "threshold": ("threshold_px", ThresholdOption, None),
-    "backend": ("backend", BackendOption, None),
-    "preset": ("preset", PresetOption, None),
-    "seed": ("seed", SeedOption, None),
-}
-
-
-def with_analysis_flags(*names: str):
-    """Give a command the analysis flags (all of them, or those named) in place of its ``options``.
-
-    The command declares a parameter ``options``; the flags take its place in the signature Typer
-    reads, and the command is called with ``options`` = the ``AnalyzeOptions`` they ask for
-    (``analysis_options``): a flag not given keeps the preset's value.
-    """
-    chosen = names or tuple(ANALYSIS_FLAGS)
-
-    def decorate(command):
-        signature = inspect.signature(command, eval_str=True)
-        kind = inspect.Parameter.POSITIONAL_OR_KEYWORD  # Typer passes every parameter by name
-        flags = [
-            inspect.Parameter(name, kind, default=ANALYSIS_FLAGS[name][2], annotation=ANALYSIS_FLAGS[name][1])
-            for name in chosen
-        ]
-        params = []
-        for param in signature.parameters.values():
-            params += flags if param.name == "options" else [param]
-
-        @functools.wraps(command)
-        def wrapper(*args, **kwargs):
-            given = {ANALYSIS_FLAGS[name][0]: kwargs.pop(name, None) for name in chosen}
-            if given.get("cross_check") is False:
-                given["cross_check"] = None  # the flag's absence: the preset's value
-            preset = given.pop("preset", None)
-            return command(*args, options=analysis_options(preset, **given), **kwargs)
-
-        wrapper.__signature__ = signature.replace(parameters=params)
-        wrapper.__annotations__ = {p.name: p.annotation for p in params}
-        if signature.return_annotation is not inspect.Signature.empty:
-            wrapper.__annotations__["return"] = signature.return_annotation
-        return wrapper
-
-    return decorate
+# The flag declarations live in cli/flags.py; re-exported here for the commands that import them from
+# this module.
+from epipolar.cli.flags import (  # noqa: E402, F401
+    ANALYSIS_FLAGS,
+    BackendName,
+    BackendOption,
+    Camera2Option,
+    CameraOption,
+    CrossCheckOption,
+    FeatureName,
+    FeaturesOption,
+    K2Option,
+    KOption,
+    MaxFeaturesOption,
+    MaxPixelsOption,
+    MaxSideOption,
+    PresetName,
+    PresetOption,
+    QuietOption,
+    RatioOption,
+    ScaleRigOption,
+    SeedOption,
+    ThresholdOption,
+    TopKOption,
+    with_analysis_flags,
+)

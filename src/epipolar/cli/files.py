@@ -21,11 +21,16 @@ def check_output_folder(directory: Path, flag: str = "--output") -> None:
     directory = Path(directory)
     if directory.exists() and not directory.is_dir():
         raise InputError(f"{flag}: expected a folder, got a file: {directory}")
-    parent = directory.parent if str(directory.parent) else Path(".")
+    check_can_write(directory, flag, "write into")
+
+
+def check_can_write(path: Path, flag: str, verb: str = "write") -> None:
+    """Refuse ``path`` (a file or folder to create or replace) when its folder is missing or read-only."""
+    parent = path.parent if str(path.parent) else Path(".")
     if not parent.is_dir():
         raise InputError(f"{flag}: folder does not exist: {parent}")
-    if not os.access(parent, os.W_OK) or (directory.exists() and not os.access(directory, os.W_OK)):
-        raise InputError(f"{flag}: cannot write into {directory}: permission denied")
+    if not os.access(parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
+        raise InputError(f"{flag}: cannot {verb} {path}: permission denied")
 
 
 @contextlib.contextmanager

@@ -2,26 +2,19 @@
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Annotated
 
 import typer
 from rich.console import Console
 
-from epipolar.cli.common import (
-    EXIT_GATE,
-    EXIT_RELIABLE,
-    Camera2Option,
-    CameraOption,
-    K2Option,
-    KOption,
+from epipolar.cli.common import EXIT_GATE, EXIT_RELIABLE, app, check_writable, guarded
+from epipolar.cli.flags import (
+    Image1,
+    Image2,
     MaxPixelsOption,
     QuietOption,
-    app,
-    check_writable,
-    guarded,
-    load_cameras,
     with_analysis_flags,
+    with_camera_flags,
 )
 from epipolar.cli.outputs import FiguresOption, check_figures_dir, write_outputs
 from epipolar.config import AnalyzeOptions
@@ -29,15 +22,13 @@ from epipolar.config import AnalyzeOptions
 
 @app.command()
 @guarded
+@with_camera_flags()
 @with_analysis_flags()
 def report(
-    image1: Annotated[Path, typer.Argument(help="First image.", show_default=False)],
-    image2: Annotated[Path, typer.Argument(help="Second image.", show_default=False)],
+    image1: Image1,
+    image2: Image2,
     output: Annotated[str, typer.Option("--output", "-o", help="The HTML file to write.")] = "report.html",
-    camera: CameraOption = None,
-    K: KOption = None,
-    camera2: Camera2Option = None,
-    K2: K2Option = None,
+    cameras: tuple = (None, None),  # the camera flags (with_camera_flags)
     options: AnalyzeOptions = None,  # the analysis flags (with_analysis_flags)
     figures: FiguresOption = None,
     max_pixels: MaxPixelsOption = 100_000_000,
@@ -54,7 +45,7 @@ def report(
 
     check_writable(output, "--output", stdout_ok=False)
     check_figures_dir(figures)
-    cam1, cam2 = load_cameras(camera, K, camera2, K2)
+    cam1, cam2 = cameras
     result = run(str(image1), str(image2), cam1, cam2, options=options)
     console = Console()
     if not quiet:

@@ -17,11 +17,6 @@ import typer
 from epipolar.cli.common import (
     EXIT_GATE,
     EXIT_RELIABLE,
-    Camera2Option,
-    CameraOption,
-    MaxPixelsOption,
-    QuietOption,
-    ScaleRigOption,
     app,
     as_cli_option_error,
     check_writable,
@@ -36,7 +31,12 @@ from epipolar.cli.files import (
     write_image,
     write_json_file,
 )
+from epipolar.cli.flags import Camera2Option, CameraOption, MaxPixelsOption, QuietOption, ScaleRigOption
 from epipolar.errors import InputError, OptionError
+
+LeftImage = Annotated[Path, typer.Argument(help="Left image.", show_default=False)]
+RightImage = Annotated[Path, typer.Argument(help="Right image.", show_default=False)]
+OutputFolder = Annotated[Path, typer.Option("--output", "-o", help="Folder for the results.")]
 
 
 class Method(str, Enum):
@@ -153,9 +153,9 @@ def calibrate(
 @app.command()
 @guarded
 def rectify(
-    left: Annotated[Path, typer.Argument(help="Left image.", show_default=False)],
-    right: Annotated[Path, typer.Argument(help="Right image.", show_default=False)],
-    output: Annotated[Path, typer.Option("--output", "-o", help="Folder for the results.")],
+    left: LeftImage,
+    right: RightImage,
+    output: OutputFolder,
     rig: Annotated[Path | None, typer.Option(help="Stereo calibration (epipolar calibrate).")] = None,
     scale_rig: ScaleRigOption = False,
     camera: CameraOption = None,
@@ -238,9 +238,9 @@ def _rectified_geometry(image_size, calib, focal, baseline, cx, cy, doffs, unit)
 @app.command()
 @guarded
 def depth(
-    left: Annotated[Path, typer.Argument(help="Left image.", show_default=False)],
-    right: Annotated[Path, typer.Argument(help="Right image.", show_default=False)],
-    output: Annotated[Path, typer.Option("--output", "-o", help="Folder for the results.")],
+    left: LeftImage,
+    right: RightImage,
+    output: OutputFolder,
     rig: Annotated[Path | None, typer.Option(help="Stereo calibration: the pair is rectified first.")] = None,
     rectified: Annotated[bool, typer.Option(help="The pair is already rectified.")] = False,
     calib: Annotated[Path | None, typer.Option(help="Middlebury calib.txt of a rectified pair.")] = None,

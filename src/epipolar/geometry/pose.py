@@ -182,10 +182,8 @@ def depths(R: np.ndarray, t: np.ndarray, X: np.ndarray) -> tuple[np.ndarray, np.
 
     Parameters
     ----------
-    R : array_like, shape (3, 3)
-        Rotation ``cam2_from_cam1``.
-    t : array_like, shape (3,)
-        Translation ``cam2_from_cam1``, in the units of ``X``.
+    R, t : array_like, shapes (3, 3) and (3,)
+        Pose ``cam2_from_cam1``; ``t`` in the units of ``X``.
     X : array_like, shape (N, 3)
         Points in the camera-1 frame; inf / NaN rows (points at infinity) are allowed.
 

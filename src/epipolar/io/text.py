@@ -1,0 +1,19 @@
+"""Text files read whole: one error form for a missing or unreadable file."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from epipolar.errors import InputError
+
+
+def read_text(path: str | os.PathLike[str], name: str) -> str:
+    """The UTF-8 text of ``path``; InputError naming the argument ``name`` when it cannot be read."""
+    p = Path(path)
+    try:
+        return p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError(f"{name}: file not found: {p}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"{name}: cannot read {p}: {getattr(exc, 'strerror', None) or exc}") from None
