@@ -220,6 +220,27 @@ def _place_outliers(
     )
 
 
+def _check_counts_and_noise(n_points, noise_px, outlier_ratio, rotation_deg):
+    n_points = check_integer(n_points, "n_points", 1)
+    noise_px = check_positive(noise_px, "noise_px", allow_zero=True)
+    outlier_ratio = check_positive(outlier_ratio, "outlier_ratio", allow_zero=True)
+    if outlier_ratio > 1:
+        raise InputError(f"outlier_ratio: expected a share in [0, 1], got {outlier_ratio!r}")
+    return n_points, noise_px, outlier_ratio, check_positive(rotation_deg, "rotation_deg", allow_zero=True)
+
+
+def _check_extent(depth_range, image_size) -> tuple[tuple[float, float], tuple[int, int]]:
+    if np.shape(depth_range) != (2,):
+        raise InputError(f"depth_range: expected a pair (near, far), got {depth_range!r}")
+    if np.shape(image_size) != (2,):
+        raise InputError(f"image_size: expected a pair (width, height), got {image_size!r}")
+    near, far = (check_positive(v, "depth_range") for v in depth_range)
+    width, height = (check_integer(v, "image_size", 2) for v in image_size)
+    if not near < far:
+        raise InputError(f"depth_range: expected near < far, got {tuple(depth_range)!r}")
+    return (near, far), (width, height)
+
+
 def make_scene(
     seed: int,
     n_points: int = 200,
@@ -278,21 +299,11 @@ def make_scene(
     InputError
         For invalid arguments, or when the cameras share too little view to place the points.
     """
-    n_points = check_integer(n_points, "n_points", 1)
-    noise_px = check_positive(noise_px, "noise_px", allow_zero=True)
-    outlier_ratio = check_positive(outlier_ratio, "outlier_ratio", allow_zero=True)
-    if outlier_ratio > 1:
-        raise InputError(f"outlier_ratio: expected a share in [0, 1], got {outlier_ratio!r}")
-    rotation_deg = check_positive(rotation_deg, "rotation_deg", allow_zero=True)
+    n_points, noise_px, outlier_ratio, rotation_deg = _check_counts_and_noise(
+        n_points, noise_px, outlier_ratio, rotation_deg
+    )
     baseline = 0.0 if pure_rotation else check_positive(baseline, "baseline")
-    if np.shape(depth_range) != (2,):
-        raise InputError(f"depth_range: expected a pair (near, far), got {depth_range!r}")
-    if np.shape(image_size) != (2,):
-        raise InputError(f"image_size: expected a pair (width, height), got {image_size!r}")
-    near, far = (check_positive(v, "depth_range") for v in depth_range)
-    width, height = (check_integer(v, "image_size", 2) for v in image_size)
-    if not near < far:
-        raise InputError(f"depth_range: expected near < far, got {tuple(depth_range)!r}")
+    (near, far), (width, height) = _check_extent(depth_range, image_size)
     focal = check_positive(focal, "focal")
     focal2 = focal if focal2 is None else check_positive(focal2, "focal2")
 

@@ -285,32 +285,36 @@ def sequence(
     if json_out is not None:
         write_json(payload, json_out)
     if not quiet:
-        console = stderr if json_out == "-" else Console()
-        table = Table(title=f"initialization pairs: {len(chosen)} of {len(chosen) + len(without)} references")
-        for column in ("reference", "frame", "gap", "median angle (deg)", "E inliers", "configuration"):
-            table.add_column(
-                column, justify="right" if column in ("gap", "median angle (deg)", "E inliers") else "left"
-            )
-        for entry in chosen:
-            angle = entry["median_triangulation_angle_deg"]
-            table.add_row(
-                entry["reference"],
-                entry["frame"],
-                str(entry["gap"]),
-                "-" if angle is None else f"{angle:.2f}",
-                str(entry["num_inliers"]),
-                entry["configuration"],
-            )
-        console.print(table)
-        if without:
-            console.print(
-                f"no pair within {max_gap} frames for: {', '.join(without[:10])}"
-                + (" ..." if len(without) > 10 else ""),
-                highlight=False,
-            )
+        _print_initial_pairs(stderr if json_out == "-" else Console(), chosen, without, stats, max_gap)
+    raise typer.Exit(EXIT_RELIABLE if chosen else EXIT_GATE)
+
+
+def _print_initial_pairs(console: Console, chosen: list, without: list, stats, max_gap: int) -> None:
+    """The table of the chosen initialization pairs and the references without one."""
+    table = Table(title=f"initialization pairs: {len(chosen)} of {len(chosen) + len(without)} references")
+    for column in ("reference", "frame", "gap", "median angle (deg)", "E inliers", "configuration"):
+        table.add_column(
+            column, justify="right" if column in ("gap", "median angle (deg)", "E inliers") else "left"
+        )
+    for entry in chosen:
+        angle = entry["median_triangulation_angle_deg"]
+        table.add_row(
+            entry["reference"],
+            entry["frame"],
+            str(entry["gap"]),
+            "-" if angle is None else f"{angle:.2f}",
+            str(entry["num_inliers"]),
+            entry["configuration"],
+        )
+    console.print(table)
+    if without:
         console.print(
-            f"{stats.ran} pairs run, {stats.skipped} already done; frames detected {stats.detections}, "
-            f"cache hits {stats.cache_hits}",
+            f"no pair within {max_gap} frames for: {', '.join(without[:10])}"
+            + (" ..." if len(without) > 10 else ""),
             highlight=False,
         )
-    raise typer.Exit(EXIT_RELIABLE if chosen else EXIT_GATE)
+    console.print(
+        f"{stats.ran} pairs run, {stats.skipped} already done; frames detected {stats.detections}, "
+        f"cache hits {stats.cache_hits}",
+        highlight=False,
+    )

@@ -56,20 +56,9 @@ def epilines_in_image2(F: np.ndarray, pts1: np.ndarray) -> np.ndarray:
 
 
 def epilines_in_image1(F: np.ndarray, pts2: np.ndarray) -> np.ndarray:
-    """Epipolar lines in image 1 of points of image 2, ``l1 = F^T x2``.
-
-    Parameters
-    ----------
-    F : array_like, shape (3, 3)
-        Fundamental matrix with ``x2^T F x1 = 0``.
-    pts2 : array_like, shape (N, 2)
-        Pixel points ``(x, y)`` in image 2.
-
-    Returns
-    -------
-    numpy.ndarray, shape (N, 3)
-        Lines ``(a, b, c)`` in image-1 pixels with ``a^2 + b^2 = 1`` (rows with ``a = b = 0`` unnormalized).
-    """
+    """Epipolar lines in image 1 of points of image 2, ``l1 = F^T x2``: :func:`epilines_in_image2` with
+    the images swapped. ``pts2`` (N, 2) pixels of image 2; returns (N, 3) lines in image-1 pixels with
+    ``a^2 + b^2 = 1`` (rows with ``a = b = 0`` unnormalized)."""
     F = check_matrix(F, "F")
     pts2 = check_points(pts2, "pts2")
     return _normalize_lines(to_homogeneous(pts2) @ F)
@@ -100,19 +89,8 @@ def symmetric_epipolar_distance(F: np.ndarray, pts1: np.ndarray, pts2: np.ndarra
     """RMS of the two point-to-epipolar-line distances (Hartley & Zisserman 11.4.3).
 
     ``sqrt((d(x2, F x1)^2 + d(x1, F^T x2)^2) / 2)``: the RMS (not the sum) keeps it comparable with a
-    one-image pixel threshold.
-
-    Parameters
-    ----------
-    F : array_like, shape (3, 3)
-        Fundamental matrix with ``x2^T F x1 = 0``.
-    pts1, pts2 : array_like, shape (N, 2)
-        Corresponding pixel points ``(x, y)`` in images 1 and 2.
-
-    Returns
-    -------
-    numpy.ndarray, shape (N,)
-        Distances in px.
+    one-image pixel threshold. ``F`` (3, 3) with ``x2^T F x1 = 0``, ``pts1, pts2`` (N, 2) corresponding
+    pixel points; returns the (N,) distances in px.
     """
     F = _unit_scale(check_matrix(F, "F"))
     pts1, pts2 = check_point_pair(pts1, pts2)

@@ -1,0 +1,59 @@
+"""The shape of the code: no function in ``src/epipolar`` longer than 60 lines of body.
+
+A body is counted from its first statement after the docstring to its last line (the docstring
+of a public function documents shapes and units and does not count). ``ALLOWED`` lists the functions
+of other work in progress that are still longer, each by name; it is to be emptied, never extended.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+SRC = Path(__file__).resolve().parents[1] / "src" / "epipolar"
+MAX_BODY_LINES = 60
+
+#: Functions still longer than MAX_BODY_LINES, "module path:function" (to be split by their owners).
+ALLOWED = {
+    "batch/runner.py:_run_dask",
+    "io/calibration.py:_camera_from_tree",
+    "stereo/calibrate.py:calibrate_stereo",
+    "cli/stereo.py:calibrate",
+    "diagnose/__init__.py:diagnose",
+}
+
+
+def body_lines(node: ast.FunctionDef | ast.AsyncFunctionDef) -> int:
+    """Lines from the first statement after the docstring to the end of the function."""
+    body = node.body
+    first = body[0]
+    is_docstring = isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant)
+    if is_docstring and isinstance(first.value.value, str) and len(body) > 1:
+        first = body[1]
+    return node.end_lineno - first.lineno + 1
+
+
+def long_functions(root: Path = SRC, limit: int = MAX_BODY_LINES) -> dict[str, int]:
+    found = {}
+    for path in sorted(root.rglob("*.py")):
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        for node in ast.walk(tree):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and body_lines(node) > limit:
+                found[f"{path.relative_to(root).as_posix()}:{node.name}"] = body_lines(node)
+    return found
+
+
+def test_no_function_is_longer_than_60_lines():
+    too_long = {name: n for name, n in long_functions().items() if name not in ALLOWED}
+    assert not too_long, f"functions over {MAX_BODY_LINES} lines of body: {too_long}"
+
+
+def test_the_allow_list_names_only_functions_that_are_still_long():
+    stale = ALLOWED - set(long_functions())
+    assert not stale, f"no longer long (remove from ALLOWED): {sorted(stale)}"
+
+
+def test_the_measure_counts_a_long_body(tmp_path):
+    body = "\n".join(f"    x{i} = {i}" for i in range(61))
+    (tmp_path / "m.py").write_text(f'def f():\n    """Doc."""\n{body}\n\n\ndef g():\n    return 1\n')
+    assert long_functions(tmp_path) == {"m.py:f": 61}
