@@ -414,8 +414,19 @@ def test_video_frames_are_extracted_once(tmp_path, image_folder):
         list_frames(folder, tmp_path / "work", every=100)
 
 
+def _initializes(row: dict) -> bool:
+    """The criteria of docs/cli.md (sequence) for an initialization pair, written out again here."""
+    angle = row.get("diagnosis", {}).get("metrics", {}).get("median_triangulation_angle_deg")
+    return (
+        row.get("status") == "ok"
+        and row.get("verdict") == "reliable"
+        and row.get("configuration") not in ("planar", "panoramic", "planar_or_panoramic")
+        and angle is not None
+        and angle >= 1.0
+    )
+
+
 def test_cli_sequence_picks_the_first_frame_with_enough_parallax(tmp_path, shared_data):
-    from epipolar.batch.sequence import good_for_initialization
     from epipolar.bench.datasets import kitti_images
 
     images = kitti_images(shared_data / "pose" / "kitti_odometry_seq1")[:8]
@@ -450,12 +461,12 @@ def test_cli_sequence_picks_the_first_frame_with_enough_parallax(tmp_path, share
         tried = [f"{reference} {names[j]}" for j in range(i + 1, min(i + 5, len(names)))]
         if reference in chosen:
             gap = chosen[reference]["gap"]
-            assert good_for_initialization(rows[tried[gap - 1]], 1.0)
-            assert rows[tried[gap - 1]]["diagnosis"]["metrics"]["median_triangulation_angle_deg"] >= 1.0
-            assert not any(good_for_initialization(rows[key], 1.0) for key in tried[: gap - 1])
+            assert _initializes(rows[tried[gap - 1]])
+            assert chosen[reference]["frame"] == names[i + gap]
+            assert not any(_initializes(rows[key]) for key in tried[: gap - 1])
             assert not any(key in rows for key in tried[gap:])  # later frames were never run
         else:
-            assert not any(good_for_initialization(rows[key], 1.0) for key in tried)
+            assert not any(_initializes(rows[key]) for key in tried)
     assert result["run"]["detections"] == len(names)  # each frame once over all the gap rounds
     rerun = _run(*args, "--workers", "1", "-q")
     assert rerun.returncode == proc.returncode and json.loads(out.read_text())["chosen"] == result["chosen"]

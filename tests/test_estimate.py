@@ -104,9 +104,8 @@ def test_degenerate_input_is_a_failed_fit_not_an_exception():
     pts = np.tile([[100.0, 200.0]], (20, 1))
     for backend in ALL_BACKENDS:
         fit = fit_fundamental(pts, pts + 5.0, backend=backend)
-        assert not fit.ok or fit.num_inliers == 20, backend  # identical points: nothing to estimate
-        if not fit.ok:
-            assert fit.message and fit.matrix is None and not fit.inliers.any()
+        assert not fit.ok, backend  # identical points: nothing to estimate
+        assert "identical" in fit.message and fit.matrix is None and not fit.inliers.any()
 
 
 def test_bad_input_raises_input_error_naming_the_argument():

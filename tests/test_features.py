@@ -73,11 +73,13 @@ def test_bad_detector_and_images_raise():
 
 def test_sift_duplicate_keypoints_do_not_repeat_a_correspondence(motorcycle):
     g1, g2 = to_gray(motorcycle.left), to_gray(motorcycle.right)
-    m = match(detect(g1, "sift", 2000), detect(g2, "sift", 2000))
+    f1, f2 = detect(g1, "sift", 2000), detect(g2, "sift", 2000)
+    # SIFT gives a keypoint per dominant orientation: several keypoints at one location (Lowe 2004, 5).
+    assert len(np.unique(f1.pts, axis=0)) < len(f1.pts)
+    m = match(f1, f2)
     rows = np.hstack([m.pts1, m.pts2])
-    assert len(np.unique(rows, axis=0)) == len(m)
-    assert m.counts["duplicates_removed"] >= 0
-    assert m.counts["matches"] == m.counts["after_cross_check"] - m.counts["duplicates_removed"]
+    assert len(np.unique(rows, axis=0)) == len(m)  # no correspondence twice
+    assert m.counts["duplicates_removed"] > 0  # and there were some to remove
 
 
 def test_thin_images_give_no_features():

@@ -561,5 +561,7 @@ class TestPose:
         X = triangulate(scene.R, scene.t, x, x)
         assert X.shape == (10, 3)
         R, t, in_front, counts = select_pose(scene.E, x, x)
-        assert R.shape == (3, 3) and t.shape == (3,) and counts.sum() <= 40
+        np.testing.assert_allclose(R @ R.T, np.eye(3), atol=1e-9)  # still a rotation and a direction
+        assert np.linalg.det(R) == pytest.approx(1.0) and np.linalg.norm(t) == pytest.approx(1.0)
+        assert counts.max() == in_front.sum()  # the chosen candidate is the one with most in front
         assert np.all(np.isfinite(triangulation_angles_deg(scene.R, scene.t, X)))

@@ -11,5 +11,7 @@ def test_readme_python_examples_run(capsys):
     assert blocks, "the README has a Python example"
     for block in blocks:
         exec(compile(block, str(README), "exec"), {})
-    out = capsys.readouterr().out
-    assert "reliable" in out
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0] == "reliable"  # the Motorcycle pair's verdict (not "unreliable", not "weak")
+    assert "True ()" in lines  # estimate_pose on the synthetic scene: a model, no warnings
+    assert lines[-1].endswith(" True")  # the report is under 3 MB

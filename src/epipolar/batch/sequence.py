@@ -27,6 +27,7 @@ from epipolar.camera import Camera
 from epipolar.config import AnalyzeOptions
 from epipolar.errors import InputError
 from epipolar.io.images import _SUFFIX_FORMAT
+from epipolar.validation import check_integer
 
 VIDEO_SUFFIXES = {".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v", ".mpg", ".mpeg", ".wmv"}
 #: Configurations a homography explains: no usable translation for initialization.
@@ -40,8 +41,7 @@ def list_frames(source: str | Path, work: str | Path, every: int = 1) -> tuple[P
         (folder, frame names in order), every ``every``-th frame.
     """
     src = Path(source)
-    if every < 1:
-        raise InputError(f"--every: expected an integer >= 1, got {every}")
+    every = check_integer(every, "every", 1)
     if src.is_dir():
         names = sorted(p.name for p in src.iterdir() if p.suffix.lower() in _SUFFIX_FORMAT and p.is_file())
         folder = src
@@ -77,7 +77,7 @@ def _extract_video(video: Path, folder: Path) -> tuple[Path, list[str]]:
                 break
             name = f"frame_{len(names):06d}.png"
             if not cv2.imwrite(str(folder / name), frame):
-                raise InputError(f"--work: cannot write frames into {folder}")
+                raise InputError(f"work: cannot write frames into {folder}")
             names.append(name)
     finally:
         capture.release()
@@ -139,9 +139,8 @@ def select_initial_pairs(
         (chosen pairs in reference order, references without a pair, stats of the runs summed).
     """
     if camera is None:
-        raise InputError("--camera: expected a camera; the parallax of a pair needs intrinsics")
-    if max_gap < 1:
-        raise InputError(f"--max-gap: expected an integer >= 1, got {max_gap}")
+        raise InputError("camera: expected a camera; the parallax of a pair needs intrinsics")
+    max_gap = check_integer(max_gap, "max_gap", 1)
     work = Path(work)
     work.mkdir(parents=True, exist_ok=True)
     folder, names = list_frames(source, work, every)
