@@ -15,7 +15,7 @@ import time
 from collections import Counter
 from pathlib import Path
 
-from epipolar.bench import fuzz
+import fuzzing as fuzz  # benchmarks/fuzzing, beside this script
 
 
 def main() -> None:

@@ -1,10 +1,17 @@
-"""The CI part of the command-line fuzzer (benchmarks/fuzz.py runs thousands of cases)."""
+"""The CI part of the command-line fuzzer (benchmarks/fuzz.py runs thousands of cases).
+
+The fuzzer is a development tool: it lives in ``benchmarks/fuzzing``, outside the package users import.
+"""
 
 from __future__ import annotations
 
+import sys
+from pathlib import Path
+
 import pytest
 
-from epipolar.bench import fuzz
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+import fuzzing as fuzz  # noqa: E402
 
 #: Cases per CI run: every mutation of every command's inputs several times, in about 25 s.
 CI_CASES = 450

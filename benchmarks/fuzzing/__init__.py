@@ -14,9 +14,9 @@ killed and a fresh one started, so a hang is counted, never waited out.
     summarize(outcomes)  # {"cases": 300, "traceback": 0, "hang": 0, "bad_failure": 0, ...}
 """
 
-from epipolar.bench.fuzz.cases import CASE_BUILDERS, CASE_WEIGHTS, Case, generate_cases, lost_or_duplicated
-from epipolar.bench.fuzz.mutations import BINARY_MUTATIONS, TEXT_MUTATIONS
-from epipolar.bench.fuzz.runner import (
+from fuzzing.cases import CASE_BUILDERS, CASE_WEIGHTS, Case, generate_cases, lost_or_duplicated
+from fuzzing.mutations import BINARY_MUTATIONS, TEXT_MUTATIONS
+from fuzzing.runner import (
     BAD_FAILURE,
     CLEAN_ERROR,
     DATA_LOSS,
@@ -28,7 +28,7 @@ from epipolar.bench.fuzz.runner import (
     run_cases,
     summarize,
 )
-from epipolar.bench.fuzz.seeds import write_seed_inputs
+from fuzzing.seeds import write_seed_inputs
 
 __all__ = [
     "BAD_FAILURE",

@@ -13,7 +13,7 @@ from dataclasses import asdict, dataclass
 
 import cv2
 
-from epipolar.bench.fuzz.cases import Case, lost_or_duplicated
+from fuzzing.cases import Case, lost_or_duplicated
 
 #: Outcome kinds; only the first two are acceptable. DATA_LOSS: a batch run that lost or repeated a pair.
 OK, CLEAN_ERROR, TRACEBACK, HANG, BAD_FAILURE = "ok", "clean_error", "traceback", "hang", "bad_failure"

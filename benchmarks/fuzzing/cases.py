@@ -11,8 +11,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from epipolar.bench.fuzz.mutations import BINARY_MUTATIONS, TEXT_MUTATIONS
-from epipolar.bench.fuzz.seeds import write_seed_inputs
+from fuzzing.mutations import BINARY_MUTATIONS, TEXT_MUTATIONS
+from fuzzing.seeds import write_seed_inputs
 
 
 @dataclass(frozen=True)
