@@ -73,7 +73,7 @@ def test_planar_scene_uncalibrated_is_planar_or_panoramic():
     d = run(s.pts1, s.pts2).diagnosis
     assert d.configuration == "planar_or_panoramic" and d.verdict == "unreliable"
     assert d.reason("homography").status == "failed"
-    assert ACTIONS["homography"] in d.actions
+    assert ACTIONS["homography"] in [a.template for a in d.actions]
 
 
 def test_planar_scene_calibrated_is_planar_not_panoramic():
@@ -140,7 +140,7 @@ def test_normalized_points_with_pixel_threshold_are_a_units_mistake(general):
     d = run(x1, x2).diagnosis
     assert d.reason("units").passed is False
     assert d.configuration == "insufficient" and d.verdict == "unreliable"
-    assert d.actions[0] == ACTIONS["units"]
+    assert d.actions[0].template == ACTIONS["units"] and d.actions[0].check == "units"
 
 
 def test_threshold_given_in_normalized_units_is_flagged(general):
@@ -197,7 +197,7 @@ def test_uncorrected_distortion_is_caught(k1):
     d = run(pts1, pts2, s.K1).diagnosis
     assert d.verdict != "reliable"
     assert {r.check for r in d.failed} & {"e_vs_f", "distortion"}
-    assert any("undistort" in a for a in d.actions)
+    assert any("undistort" in str(a) for a in d.actions)
     # With the distortion in the camera the same points are fine.
     fixed = run(pts1, pts2, camera).diagnosis
     assert fixed.verdict == "reliable", [r.message for r in fixed.failed]
@@ -412,7 +412,7 @@ def test_median_triangulation_angle_past_what_descriptors_match_is_unreliable():
     d = run(pts1, pts2, K, K).diagnosis
     assert d.metrics["median_triangulation_angle_deg"] > 60
     assert d.reason("viewpoint").passed is False and d.verdict == "unreliable"
-    assert ACTIONS["viewpoint"] in d.actions
+    assert ACTIONS["viewpoint"] in [a.template for a in d.actions]
 
 
 def test_distortion_needs_a_significant_correlation():

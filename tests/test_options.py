@@ -108,3 +108,47 @@ def test_one_integer_validator():
     for value in (True, 2.0, "3", 0):
         with pytest.raises(Exception, match=r"^n: expected an integer >= 1"):
             check_integer(value, "n", 1)
+
+
+# ------------------------------------------------------------------ actions phrased per audience
+def test_actions_name_keyword_arguments_in_python_and_flags_on_the_command_line():
+    from epipolar.results import Action
+    from epipolar.wording import phrase
+
+    action = Action("repeated_texture", "use {cross_check=True}, a stricter {ratio}, or {features='sift'}")
+    assert str(action) == "use cross_check=True, a stricter ratio, or features='sift'"
+    assert phrase(action, "cli") == "use --cross-check, a stricter --ratio, or --features sift"
+    planar = Action("homography", "use {result.H} or loosen {threshold_px}")
+    assert phrase(planar, "python") == "use result.H or loosen threshold_px"
+    assert phrase(planar, "cli") == "use the homography H (--json with --matrices) or loosen --threshold"
+    assert phrase("a plain sentence", "cli") == "a plain sentence"
+
+
+def test_every_action_of_the_table_renders_for_both_audiences():
+    from epipolar.diagnose.decision import ACTIONS
+    from epipolar.results import Action
+    from epipolar.wording import phrase
+
+    for check, template in ACTIONS.items():
+        python, cli = phrase(Action(check, template), "python"), phrase(Action(check, template), "cli")
+        assert "{" not in python + cli and "}" not in python + cli, check
+        assert "=" not in cli and "result." not in cli, check
+
+
+def test_the_terminal_and_the_report_name_flags(rendered_pair):
+    from rich.console import Console
+
+    from epipolar import analyze
+    from epipolar.report.html import build_report
+    from epipolar.summary import print_summary
+
+    # ORB with a tiny budget on the rendered pair: too few inliers, the action names the detector.
+    result = analyze(rendered_pair.image1, rendered_pair.image2, features="orb", max_features=40)
+    assert result.diagnosis.actions, result.diagnosis.verdict
+    console = Console(record=True, width=200)
+    print_summary(result, console)
+    text = console.export_text()
+    html = build_report(result, rendered_pair.image1, rendered_pair.image2)
+    assert "features='sift'" in " ".join(str(a) for a in result.diagnosis.actions)
+    for out in (text, html):
+        assert "--features sift" in out and "features='sift'" not in out

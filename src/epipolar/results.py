@@ -229,6 +229,26 @@ class Pose:
 
 
 @dataclass(frozen=True)
+class Action:
+    """A suggested next step of a diagnosis.
+
+    Attributes:
+        check: the failed check that suggests it.
+        template: the text, with the options it names in braces (``{features='sift'}``,
+            ``{max_features}``, ``{result.H}``); ``epipolar.wording.phrase`` writes it for Python
+            (keyword arguments) or for the command line (flags). ``str(action)`` is the Python text.
+    """
+
+    check: str
+    template: str
+
+    def __str__(self) -> str:
+        from epipolar.wording import phrase
+
+        return phrase(self, "python")
+
+
+@dataclass(frozen=True)
 class Reason:
     """One check behind a verdict.
 
@@ -278,7 +298,7 @@ class Diagnosis:
             watermark, no_overlap or insufficient.
         metrics: named numbers the checks used.
         reasons: every check run, passed or not, in order.
-        actions: what to try next, most useful first.
+        actions: what to try next, most useful first (``Action``; ``str(action)`` is its text).
         attempts: with ``analyze(..., retry=True)``, one summary per attempt (the option changes, verdict,
             configuration and failed checks), first attempt first; empty otherwise.
     """
@@ -287,7 +307,7 @@ class Diagnosis:
     configuration: str
     metrics: dict[str, float | int | None]
     reasons: tuple[Reason, ...]
-    actions: tuple[str, ...]
+    actions: tuple[Action | str, ...]
     attempts: tuple[dict[str, Any], ...] = ()
 
     def summary(self, changes: dict[str, Any]) -> dict[str, Any]:
@@ -320,7 +340,7 @@ class Diagnosis:
                 "configuration": self.configuration,
                 "metrics": self.metrics,
                 "reasons": [r.to_dict() for r in self.reasons],
-                "actions": list(self.actions),
+                "actions": [str(action) for action in self.actions],
                 "attempts": list(self.attempts),
             }
         )

@@ -1,4 +1,7 @@
-"""Rich rendering of a TwoViewResult for the terminal (verdict, checks, key numbers)."""
+"""Rich rendering of a TwoViewResult for the terminal (verdict, checks, key numbers).
+
+The terminal is the command line's: suggested actions name flags (``epipolar.wording``).
+"""
 
 from __future__ import annotations
 
@@ -8,6 +11,7 @@ from rich.table import Table
 from rich.text import Text
 
 from epipolar.results import TwoViewResult
+from epipolar.wording import phrase
 
 _VERDICT_STYLE = {"reliable": "bold green", "weak": "bold yellow", "unreliable": "bold red"}
 _MARK = {True: ("pass", "green"), False: ("FAIL", "red"), None: ("skip", "dim")}
@@ -57,7 +61,8 @@ def render(result: TwoViewResult) -> Group:
             Text(f"attempt {k} ({changes}): {attempt['verdict']}, {attempt['configuration']}", style="dim")
         )
     if d.actions:
-        parts.append(Text("next: " + "\n      ".join(d.actions), style="yellow"))
+        actions = [phrase(action, "cli") for action in d.actions]
+        parts.append(Text("next: " + "\n      ".join(actions), style="yellow"))
     parts.append(
         Text("time: " + ", ".join(f"{k} {v * 1000:.0f} ms" for k, v in result.timings.items()), style="dim")
     )

@@ -21,6 +21,7 @@ from rich.console import Console
 from typer.core import TyperGroup
 
 from epipolar.errors import EpipolarError, InputError, OptionError
+from epipolar.wording import flag_of
 
 
 class _OneLineUsageErrors(TyperGroup):
@@ -132,11 +133,9 @@ def load_cameras(camera: Path | None, K: str | None, camera2: Path | None, K2: s
     return cam1, cam2
 
 
-#: Library arguments and option fields whose command-line flag is not ``--`` + the name with dashes.
-_FLAG_OF_OPTION = {"threshold_px": "--threshold", "fill_holes": "--fill", "z_range": "--z-min, --z-max"}
-#: Library arguments (not option fields) that errors name and that are flags of some command: the
-#: one place where an argument name becomes the flag a user typed. Names not listed here (``left``,
-#: ``pts1``, ...) are left as they are: they are positional arguments or no flag at all.
+#: Library arguments (not option fields) that errors name and that are flags of some command; with
+#: ``wording.flag_of``, the one place where an argument name becomes the flag a user typed. Names not
+#: listed here (``left``, ``pts1``, ...) are left as they are: positional arguments or no flag at all.
 _ARGUMENT_FLAGS = {
     "rig",
     "calib",
@@ -150,11 +149,6 @@ _ARGUMENT_FLAGS = {
     "scheduler",
 }
 _NAMES = re.compile(r"^([a-z][a-z0-9_]*(?:, [a-z][a-z0-9_]*)*): ")
-
-
-def flag_of(name: str) -> str:
-    """The command-line flag of a library argument or option field (``max_gap`` -> ``--max-gap``)."""
-    return _FLAG_OF_OPTION.get(name, "--" + name.replace("_", "-"))
 
 
 def as_cli_message(exc: EpipolarError) -> str:

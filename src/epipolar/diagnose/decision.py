@@ -2,28 +2,29 @@
 
 from __future__ import annotations
 
-from epipolar.results import Reason
+from epipolar.results import Action, Reason
 
-#: What to try next for each failed check (most useful first when several fail).
+#: What to try next for each failed check (most useful first when several fail); braces name the
+#: options (``epipolar.wording`` phrases them as keyword arguments or as command-line flags).
 ACTIONS: dict[str, str] = {
-    "units": "Pass pixel coordinates and a pixel threshold (threshold_px); normalized coordinates never "
+    "units": "Pass pixel coordinates and a pixel threshold ({threshold_px}); normalized coordinates never "
     "enter the API.",
-    "enough_matches": "Raise the feature budget (max_features) or try features='sift'; check that the images "
-    "show the same scene.",
+    "enough_matches": "Raise the feature budget ({max_features}) or try {features='sift'}; check that the "
+    "images show the same scene.",
     "model_found": "No model was found: raise the feature budget, try another detector, or choose a pair "
     "with more overlap.",
     "motion": "The images are (nearly) identical: choose frames further apart.",
     "watermark": "Mask the static overlay (logo, timestamp, border) before matching, or crop it away.",
-    "enough_inliers": "Few inliers: raise the feature budget or try features='sift'.",
-    "inlier_ratio": "Low inlier ratio: check that the images overlap, try features='sift' or a stricter "
-    "ratio test, or choose another frame pair.",
+    "enough_inliers": "Few inliers: raise the feature budget ({max_features}) or try {features='sift'}.",
+    "inlier_ratio": "Low inlier ratio: check that the images overlap, try {features='sift'} or a stricter "
+    "ratio test ({ratio}), or choose another frame pair.",
     "residuals": "Inlier residuals pile up at the threshold: undistort first if the lens is not corrected, "
-    "or loosen threshold_px (or downscale with max_image_side and retry).",
+    "or loosen {threshold_px} (or downscale with {max_image_side} and retry).",
     "coverage": "Inliers are clustered: raise the feature budget, or choose a pair whose overlap covers "
     "more of the images.",
-    "homography": "A homography explains the matches: use result.H for a planar scene or a rotation-only "
+    "homography": "A homography explains the matches: use {result.H} for a planar scene or a rotation-only "
     "camera, or choose a pair with more depth variation and baseline for F / E.",
-    "rotation_only": "The camera only rotated: use result.H (panorama stitching); a translation needs "
+    "rotation_only": "The camera only rotated: use {result.H} (panorama stitching); a translation needs "
     "another frame pair with baseline.",
     "cheirality": "Many points lie behind a camera: check the intrinsics and that image 1 and image 2 are "
     "not swapped.",
@@ -32,12 +33,12 @@ ACTIONS: dict[str, str] = {
     "matches; choose frames closer together or check that the images show the same place.",
     "pose_uncertainty": "The pose is poorly constrained: choose frames further apart, or raise the feature "
     "budget for more, better-spread inliers.",
-    "e_vs_f": "E explains clearly fewer matches than F: check the intrinsics (K1 / K2, image size) and "
-    "undistort first.",
+    "e_vs_f": "E explains clearly fewer matches than F: check the intrinsics (focal lengths, principal "
+    "points, image size) and undistort first.",
     "focal": "The focal length implied by F disagrees with K: check the intrinsics (units, image scaling, "
     "which camera is which).",
     "distortion": "Residuals grow with the radius: calibrate the distortion and undistort first.",
-    "repeated_texture": "Repeated texture: use cross_check=True, a stricter ratio, or features='sift'.",
+    "repeated_texture": "Repeated texture: use {cross_check=True}, a stricter {ratio}, or {features='sift'}.",
     "second_motion": "A second motion is present: mask moving objects, or use the second model's inliers "
     "separately.",
     "prior": "The pose disagrees with the expected one: check the calibration, the image pairing and order.",
@@ -82,4 +83,5 @@ def actions(reasons: list[Reason]) -> tuple[str, ...]:
     failed = [r for r in reasons if r.passed is False]
     # Hard failures first: they decide the verdict.
     ordered = [r for r in failed if r.severity == "fail"] + [r for r in failed if r.severity == "warn"]
-    return tuple(dict.fromkeys(ACTIONS[r.check] for r in ordered if r.check in ACTIONS))
+    unique = dict.fromkeys((ACTIONS[r.check], r.check) for r in ordered if r.check in ACTIONS)
+    return tuple(Action(check, template) for template, check in unique)

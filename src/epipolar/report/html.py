@@ -20,6 +20,7 @@ from epipolar.results import TwoViewResult, jsonify
 from epipolar.viz import draw_disparity, draw_rectified_pair, result_figures
 from epipolar.viz._common import as_bgr, check_int, fit_width
 from epipolar.viz.twoview import display_model
+from epipolar.wording import phrase
 
 #: Widest picture in the page, px; the explorer's images are smaller still (two side by side).
 MAX_FIGURE_WIDTH = 1600
@@ -278,6 +279,7 @@ def build_report(
         names=names,
         short=short,
         summary=summary,
+        actions=[phrase(action, "cli") for action in result.diagnosis.actions],
         reasons=reasons,
         problems=[r for r in reasons if r["status"] in ("failed", "warning")],
         pictures=pictures,

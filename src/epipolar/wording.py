@@ -1,0 +1,63 @@
+"""Text for people: the names a reader types, per audience.
+
+A suggested action (``results.Action``) is a template whose braces name what the reader changes:
+
+- ``{max_features}``: an option (an ``AnalyzeOptions`` field or a keyword argument);
+- ``{features='sift'}``: an option set to a value (a Python literal);
+- ``{result.H}``: a field of the result.
+
+``phrase(action, "python")`` writes them as keyword arguments and attributes (``features='sift'``,
+``result.H``), ``phrase(action, "cli")`` as the flags of ``epipolar analyze`` (``--features sift``, the
+``H`` of ``--json`` with ``--matrices``). ``flag_of`` is the one mapping of an option or argument name to
+its command-line flag.
+"""
+
+from __future__ import annotations
+
+import ast
+import re
+from typing import Any, Literal
+
+Audience = Literal["python", "cli"]
+
+#: Option fields and arguments whose flag is not ``--`` + the name with dashes.
+FLAG_OF_OPTION = {"threshold_px": "--threshold", "fill_holes": "--fill", "z_range": "--z-min, --z-max"}
+
+#: Fields of a result and how a command-line user reaches them.
+_CLI_RESULT_FIELDS = {
+    "H": "the homography H (--json with --matrices)",
+    "F": "the fundamental matrix F (--json with --matrices)",
+}
+
+_PLACEHOLDER = re.compile(r"\{([^{}]+)\}")
+
+
+def flag_of(name: str) -> str:
+    """The command-line flag of an option or argument name (``max_gap`` -> ``--max-gap``)."""
+    return FLAG_OF_OPTION.get(name, "--" + name.replace("_", "-"))
+
+
+def phrase(action: Any, audience: Audience = "python") -> str:
+    """The text of an action (``results.Action`` or a plain string, returned as it is) for ``audience``."""
+    template = getattr(action, "template", None)
+    if template is None:
+        return str(action)
+    if audience not in ("python", "cli"):
+        raise ValueError(f"audience: expected 'python' or 'cli', got {audience!r}")
+    return _PLACEHOLDER.sub(lambda m: _term(m.group(1), audience), template)
+
+
+def _term(inside: str, audience: Audience) -> str:
+    if inside.startswith("result."):
+        field = inside.removeprefix("result.")
+        return inside if audience == "python" else _CLI_RESULT_FIELDS.get(field, f"{field} (--json)")
+    name, equals, literal = inside.partition("=")
+    if audience == "python":
+        return inside
+    flag = flag_of(name)
+    if not equals:
+        return flag
+    value = ast.literal_eval(literal)
+    if isinstance(value, bool):
+        return flag if value else "--no-" + flag.removeprefix("--")
+    return f"{flag} {value}"
