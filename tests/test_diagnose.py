@@ -303,7 +303,7 @@ def test_cli_retry_records_attempts_and_exit_code(tmp_path, rendered_pair):
         [*args, "--retry", "--json", str(tmp_path / "r.json")], capture_output=True, text=True
     )
     assert again.returncode == 0, again.stderr
-    assert "attempt 2 (features='sift'): reliable" in again.stdout
+    assert "attempt 2 (--features sift): reliable" in again.stdout  # flags on the terminal
     data = json.loads((tmp_path / "r.json").read_text())
     assert [a["verdict"] for a in data["diagnosis"]["attempts"]] == ["weak", "reliable"]
 

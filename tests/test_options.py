@@ -113,7 +113,7 @@ def test_one_integer_validator():
 # ------------------------------------------------------------------ actions phrased per audience
 def test_actions_name_keyword_arguments_in_python_and_flags_on_the_command_line():
     from epipolar.results import Action
-    from epipolar.wording import phrase
+    from epipolar.wording import phrase, setting
 
     action = Action("repeated_texture", "use {cross_check=True}, a stricter {ratio}, or {features='sift'}")
     assert str(action) == "use cross_check=True, a stricter ratio, or features='sift'"
@@ -122,6 +122,8 @@ def test_actions_name_keyword_arguments_in_python_and_flags_on_the_command_line(
     assert phrase(planar, "python") == "use result.H or loosen threshold_px"
     assert phrase(planar, "cli") == "use the homography H (--json with --matrices) or loosen --threshold"
     assert phrase("a plain sentence", "cli") == "a plain sentence"
+    assert setting("max_features", 4000, "cli") == "--max-features 4000"
+    assert setting("threshold_px", 2.0, "python") == "threshold_px=2.0"
 
 
 def test_every_action_of_the_table_renders_for_both_audiences():

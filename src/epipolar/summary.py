@@ -11,7 +11,7 @@ from rich.table import Table
 from rich.text import Text
 
 from epipolar.results import TwoViewResult
-from epipolar.wording import phrase
+from epipolar.wording import phrase, setting
 
 _VERDICT_STYLE = {"reliable": "bold green", "weak": "bold yellow", "unreliable": "bold red"}
 _MARK = {True: ("pass", "green"), False: ("FAIL", "red"), None: ("skip", "dim")}
@@ -56,7 +56,7 @@ def render(result: TwoViewResult) -> Group:
         pose.add_row("points", f"{result.pose.num_valid} valid of {len(result.pose.points3d)} triangulated")
         parts.append(pose)
     for k, attempt in enumerate(d.attempts, 1):
-        changes = ", ".join(f"{key}={value!r}" for key, value in attempt["changes"].items()) or "as given"
+        changes = ", ".join(setting(k, v, "cli") for k, v in attempt["changes"].items()) or "as given"
         parts.append(
             Text(f"attempt {k} ({changes}): {attempt['verdict']}, {attempt['configuration']}", style="dim")
         )

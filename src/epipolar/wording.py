@@ -47,6 +47,11 @@ def phrase(action: Any, audience: Audience = "python") -> str:
     return _PLACEHOLDER.sub(lambda m: _term(m.group(1), audience), template)
 
 
+def setting(name: str, value: Any, audience: Audience = "python") -> str:
+    """One option set to a value: ``features='sift'`` in Python, ``--features sift`` on the command line."""
+    return _term(f"{name}={value!r}", audience)
+
+
 def _term(inside: str, audience: Audience) -> str:
     if inside.startswith("result."):
         field = inside.removeprefix("result.")
