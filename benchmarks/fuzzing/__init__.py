@@ -3,7 +3,7 @@
 Real inputs (an image pair rendered from a scikit-image photograph, calibration files in every format
 we read) are mutated — truncated, bytes flipped, headers corrupted, dimensions lied about, files swapped —
 and each command is run on them, time-bounded. A case passes when the command either works (exit 0 or 1)
-or fails the way DESIGN.md promises: exit code 2 and exactly one line on stderr, with no traceback and no
+or fails the way docs/cli.md promises: exit code 2 and exactly one line on stderr, with no traceback and no
 "internal error". Hangs are cases that exceed the time bound.
 
 Cases run in one long-lived worker process (imports are paid once); a case that hangs gets the worker

@@ -152,11 +152,9 @@ class AnalyzeOptions:
         diagnosis: thresholds of the diagnosis checks.
     """
 
-    # Defaults chosen by benchmarks/pose.py (pipeline table): SIFT 2000 on a copy whose longer side
-    # is 512 px reached AUC@5 95.5 on fountain and 92.7 on KITTI at 0.96x / 1.34x the guide's time;
-    # ORB 4000 at full resolution reached 76.6 / 91.1 at 1.5x / 1.9x the cost of SIFT. OpenCV's SIFT
-    # doubles the image for its first octave, so 512 px is searched at 1024; a 640 px side gained
-    # < 2.5 AUC@5 for 1.5x the time, 448 px lost 4-6 on fountain.
+    # Defaults chosen by benchmarks/pipeline.py (docs/benchmarks.md, "End-to-end pipeline": SIFT 2000
+    # at a 512 px working side against ORB at full resolution and other sides). 512 px is enough
+    # because OpenCV's SIFT doubles the image for its first octave (Lowe 2004, 3.3): it searches 1024.
     features: str = ranged("sift", choices=DETECTORS)
     max_features: int = ranged(2000, 8)
     max_image_side: int | None = ranged(512, 64)

@@ -1,14 +1,14 @@
 """VO / SLAM initialization: for each reference frame, the first later frame with enough parallax.
 
-The guide's advice for initialization is to "pick frame pairs with enough parallax": consecutive
-frames of a forward-moving camera have almost none, so the two-view geometry is flat and the
-translation direction is noise. For each reference frame i this tries i+1, i+2, ... (up to
-``max_gap``) and keeps the first frame j whose pair is reliable, neither planar nor panoramic
-(a homography explains those, see the diagnosis), and whose median triangulation angle reaches
-``min_angle_deg`` (default 1 deg, ORB-SLAM's initializer's minimum parallax; with the default
-diagnosis options a reliable verdict already implies it, raise it for a wider baseline). On KITTI's
-forward motion the median angle grows slowly with the gap (about 1.0 deg at 3 frames, 1.4 deg at 8):
-points near the epipole hardly move.
+A monocular initializer needs a pair with enough parallax (ORB-SLAM's, Mur-Artal et al. 2015,
+section IV, refuses the others): consecutive frames of a forward-moving camera have almost none, so
+the two-view geometry is flat and the translation direction is noise. For each reference frame i
+this tries i+1, i+2, ... (up to ``max_gap``) and keeps the first frame j whose pair is reliable,
+neither planar nor panoramic (a homography explains those, see the diagnosis), and whose median
+triangulation angle reaches ``min_angle_deg`` (default 1 deg, ORB-SLAM's initializer's minimum
+parallax; with the default diagnosis options a reliable verdict already implies it, raise it for a
+wider baseline). Under forward motion the median angle grows slowly with the gap: points near the
+epipole hardly move.
 
 The pairs go through the batch runner gap by gap, only for the references still without a choice,
 so they share its feature cache (one detection per frame) and its resumable results file.

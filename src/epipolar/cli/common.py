@@ -27,7 +27,7 @@ from epipolar.wording import flag_of
 class _OneLineUsageErrors(TyperGroup):
     """Usage errors (unknown option, a value that is not a number, a missing argument) as one line.
 
-    Typer draws them as a multi-line box; DESIGN.md promises one line on stderr and exit code 2 for
+    Typer draws them as a multi-line box; docs/cli.md promises one line on stderr and exit code 2 for
     every failure, so a pipeline's log stays greppable.
     """
 

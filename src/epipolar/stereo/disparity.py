@@ -35,7 +35,8 @@ from epipolar.io.images import to_gray
 from epipolar.stereo.sparse import RectifiedMatches, match_pair
 from epipolar.validation import ranged, replace_options, validate
 
-#: Range used when sparse matching gives too little to go on (the guide's fixed 0-128).
+#: Range used when sparse matching gives too little to go on: 0-128 px, the default of OpenCV's
+#: stereo_match sample for a 1024 px wide image (width / 8, rounded up to a multiple of 16).
 DEFAULT_RANGE = (0, 128)
 #: Matches on a rectified pair are kept for the range when |dy| is at most this (px).
 RANGE_MAX_DY_PX = 2.0
