@@ -154,3 +154,23 @@ def test_the_terminal_and_the_report_name_flags(rendered_pair):
     assert "features='sift'" in " ".join(str(a) for a in result.diagnosis.actions)
     for out in (text, html):
         assert "--features sift" in out and "features='sift'" not in out
+
+
+# ------------------------------------------------------------------ argument names become flags
+def test_the_command_line_turns_argument_names_into_flags_in_one_place():
+    from epipolar.cli.common import as_cli_message
+    from epipolar.errors import CalibrationError, InputError
+
+    assert as_cli_message(OptionError("threshold_px: expected a pixel threshold > 0")).startswith(
+        "--threshold:"
+    )
+    assert as_cli_message(OptionError("fill_holes, block_size: x")) == "--fill, --block-size: x"
+    assert as_cli_message(CalibrationError("rig: calibrated for 240x180")) == "--rig: calibrated for 240x180"
+    assert (
+        as_cli_message(InputError("max_gap: expected an integer >= 1"))
+        == "--max-gap: expected an integer >= 1"
+    )
+    # Positional arguments and names that are no flag stay as they are.
+    assert as_cli_message(InputError("right: expected the left image's size")).startswith("right:")
+    assert as_cli_message(InputError("pts1, pts2: expected the same number")).startswith("pts1, pts2:")
+    assert as_cli_message(InputError("--rig: already a flag")) == "--rig: already a flag"
