@@ -7,23 +7,24 @@ from typing import Annotated
 import typer
 from rich.console import Console
 
-from epipolar.cli.common import EXIT_GATE, EXIT_RELIABLE, app, check_writable, guarded
-from epipolar.cli.flags import (
-    Image1,
-    Image2,
+from epipolar.cli.common import (
+    EXIT_GATE,
+    EXIT_RELIABLE,
     MaxPixelsOption,
     QuietOption,
-    with_analysis_flags,
-    with_camera_flags,
+    app,
+    check_writable,
+    guarded,
 )
+from epipolar.cli.flags import Image1, Image2, with_analysis_flags, with_camera_flags
 from epipolar.cli.outputs import FiguresOption, check_figures_dir, write_outputs
 from epipolar.config import AnalyzeOptions
 
 
 @app.command()
 @guarded
-@with_camera_flags()
 @with_analysis_flags()
+@with_camera_flags()
 def report(
     image1: Image1,
     image2: Image2,
