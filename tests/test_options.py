@@ -142,7 +142,7 @@ def test_the_terminal_and_the_report_name_flags(rendered_pair):
 
     from epipolar import analyze
     from epipolar.report.html import build_report
-    from epipolar.summary import print_summary
+    from epipolar.terminal import print_summary
 
     # ORB with a tiny budget on the rendered pair: too few inliers, the action names the detector.
     result = analyze(rendered_pair.image1, rendered_pair.image2, features="orb", max_features=40)

@@ -23,7 +23,7 @@ from epipolar.io.pfm import write_pfm
 from epipolar.report import write_report
 from epipolar.results import TwoViewResult
 from epipolar.stereo.disparity import compute_disparity
-from epipolar.summary import print_summary
+from epipolar.terminal import print_summary
 from epipolar.twoview import analyze
 
 # Calibration of the down-sampled pair, from the docstring of skimage.data.stereo_motorcycle.

@@ -1,73 +1,14 @@
-"""Rich rendering of a TwoViewResult for the terminal (verdict, checks, key numbers).
+"""Deprecated: ``epipolar.summary`` moved to ``epipolar.terminal`` (the terminal rendering of a result).
 
-The terminal is the command line's: suggested actions name flags (``epipolar.wording``).
+Kept for one release so existing imports keep working; it warns.
 """
 
-from __future__ import annotations
+import warnings
 
-from rich.console import Console, Group
-from rich.panel import Panel
-from rich.table import Table
-from rich.text import Text
+from epipolar.terminal import print_summary, render  # noqa: F401
 
-from epipolar.results import TwoViewResult
-from epipolar.wording import phrase, setting
-
-_VERDICT_STYLE = {"reliable": "bold green", "weak": "bold yellow", "unreliable": "bold red"}
-_MARK = {True: ("pass", "green"), False: ("FAIL", "red"), None: ("skip", "dim")}
-
-
-def _fmt(value) -> str:
-    if value is None:
-        return "-"
-    if isinstance(value, float):
-        return f"{value:.3g}"
-    return str(value)
-
-
-def render(result: TwoViewResult) -> Group:
-    """A Rich renderable: verdict banner, checks table, numbers, pose and timings."""
-    d = result.diagnosis
-    banner = Text.assemble(
-        (d.verdict.upper(), _VERDICT_STYLE.get(d.verdict, "bold")),
-        "  ",
-        (d.configuration, "cyan"),
-        f"   {d.metrics['num_matches']} matches, "
-        f"{d.metrics['num_inliers']} {d.metrics['model'] or ''} inliers",
-    )
-    checks = Table(title="checks", show_lines=False, expand=False)
-    for column in ("check", "result", "value", "threshold", "why"):
-        checks.add_column(column, overflow="fold")
-    for reason in d.reasons:
-        mark, style = _MARK[reason.passed]
-        if reason.passed is False and reason.severity == "warn":
-            mark, style = "WARN", "yellow"
-        elif reason.passed is False and reason.severity == "info":
-            mark, style = "note", "cyan"
-        checks.add_row(
-            reason.check, Text(mark, style=style), _fmt(reason.value), _fmt(reason.threshold), reason.message
-        )
-    parts = [Panel(banner, expand=False), checks]
-    if result.pose is not None:
-        R, t = result.pose.R, result.pose.t
-        pose = Table(title="pose cam2_from_cam1 (|t| = 1, scale unknown)", show_header=False)
-        pose.add_row("R", "\n".join("  ".join(f"{v:+.5f}" for v in row) for row in R))
-        pose.add_row("t", "  ".join(f"{v:+.5f}" for v in t))
-        pose.add_row("points", f"{result.pose.num_valid} valid of {len(result.pose.points3d)} triangulated")
-        parts.append(pose)
-    for k, attempt in enumerate(d.attempts, 1):
-        changes = ", ".join(setting(k, v, "cli") for k, v in attempt["changes"].items()) or "as given"
-        parts.append(
-            Text(f"attempt {k} ({changes}): {attempt['verdict']}, {attempt['configuration']}", style="dim")
-        )
-    if d.actions:
-        actions = [phrase(action, "cli") for action in d.actions]
-        parts.append(Text("next: " + "\n      ".join(actions), style="yellow"))
-    parts.append(
-        Text("time: " + ", ".join(f"{k} {v * 1000:.0f} ms" for k, v in result.timings.items()), style="dim")
-    )
-    return Group(*parts)
-
-
-def print_summary(result: TwoViewResult, console: Console | None = None) -> None:
-    (console or Console()).print(render(result))
+warnings.warn(
+    "epipolar.summary is deprecated: import from epipolar.terminal instead",
+    DeprecationWarning,
+    stacklevel=2,
+)

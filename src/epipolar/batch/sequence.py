@@ -151,22 +151,14 @@ def select_initial_pairs(
     total = BatchStats()
     open_refs = list(range(len(names) - 1))
     with dask_client(workers, scheduler) as client:
+        # The same runner settings for every gap: one cache, one results file, one cluster.
+        runner = {"cameras": cameras, "options": options, "cache_root": cache, "client": client}
         for gap in range(1, max_gap + 1):
             refs = [i for i in open_refs if i + gap < len(names)]
             if not refs:
                 break
             pairs = [Pair(names[i], names[i + gap]) for i in refs]
-            stats = run_batch(
-                pairs,
-                folder,
-                results,
-                cameras=cameras,
-                options=options,
-                cache_root=cache,
-                client=client,
-                on_start=on_start,
-                on_row=on_row,
-            )
+            stats = run_batch(pairs, folder, results, **runner, on_start=on_start, on_row=on_row)
             _add(total, stats)
             wanted = {pair.key for pair in pairs}
             rows = {row["pair"]: row for row in iter_rows(results) if row["pair"] in wanted}

@@ -55,7 +55,7 @@ def analyze(
 
     Exit code 0: reliable; 1: weak or unreliable geometry; 2: bad input.
     """
-    from epipolar.summary import print_summary
+    from epipolar.terminal import print_summary
     from epipolar.twoview import analyze as run
 
     check_writable(json_out, "--json")

@@ -41,7 +41,7 @@ def report(
     explorer (click a point, see its line in the other image) and a 3D view. It loads nothing from
     the network. Exit code 0: reliable; 1: weak or unreliable geometry; 2: bad input.
     """
-    from epipolar.summary import print_summary
+    from epipolar.terminal import print_summary
     from epipolar.twoview import analyze as run
 
     check_writable(output, "--output", stdout_ok=False)
