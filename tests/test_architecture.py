@@ -1,13 +1,16 @@
-"""The shape of the code: no function in ``src/epipolar`` longer than 60 lines of body.
+"""The shape of the code: no function in ``src/epipolar`` longer than 60 lines of body, and library
+errors that name arguments, never command-line flags.
 
 A body is counted from its first statement after the docstring to its last line (the docstring
 of a public function documents shapes and units and does not count). ``ALLOWED`` lists the functions
-of other work in progress that are still longer, each by name; it is to be emptied, never extended.
+of other work in progress that are still longer, each by name; ``FLAGS_ALLOWED`` the library modules
+whose errors still name flags. Both are to be emptied, never extended.
 """
 
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "epipolar"
@@ -57,3 +60,40 @@ def test_the_measure_counts_a_long_body(tmp_path):
     body = "\n".join(f"    x{i} = {i}" for i in range(61))
     (tmp_path / "m.py").write_text(f'def f():\n    """Doc."""\n{body}\n\n\ndef g():\n    return 1\n')
     assert long_functions(tmp_path) == {"m.py:f": 61}
+
+
+#: Library modules whose raised messages still name a command-line flag (to be fixed by their owners).
+FLAGS_ALLOWED = {"batch/results.py", "batch/runner.py", "report/html.py", "stereo/calibrate.py"}
+_FLAG = re.compile(r"--[a-z]")
+
+
+def modules_raising_flags(root: Path = SRC) -> dict[str, list[int]]:
+    """Library modules (not ``cli/``) with a ``raise`` whose message text contains a ``--flag``."""
+    found: dict[str, list[int]] = {}
+    for path in sorted(root.rglob("*.py")):
+        name = path.relative_to(root).as_posix()
+        if name.startswith("cli/"):
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if not (isinstance(node, ast.Raise) and isinstance(node.exc, ast.Call)):
+                continue
+            texts = [
+                sub.value
+                for arg in node.exc.args
+                for sub in ast.walk(arg)
+                if isinstance(sub, ast.Constant) and isinstance(sub.value, str)
+            ]
+            if any(_FLAG.search(text) for text in texts):
+                found.setdefault(name, []).append(node.lineno)
+    return found
+
+
+def test_library_errors_name_arguments_not_flags():
+    naming_flags = {
+        name: lines for name, lines in modules_raising_flags().items() if name not in FLAGS_ALLOWED
+    }
+    assert not naming_flags, (
+        f"library errors naming CLI flags (cli.common maps names to flags): {naming_flags}"
+    )
+    stale = FLAGS_ALLOWED - set(modules_raising_flags())
+    assert not stale, f"no longer naming flags (remove from FLAGS_ALLOWED): {sorted(stale)}"
