@@ -166,15 +166,8 @@ def normalize_up_to_scale(M: np.ndarray) -> np.ndarray:
 def enforce_rank2(F: np.ndarray) -> np.ndarray:
     """Closest rank-2 matrix in Frobenius norm: zero the smallest singular value (H&Z 11.1.1).
 
-    Parameters
-    ----------
-    F : array_like, shape (3, 3)
-        Estimate of a fundamental matrix.
-
-    Returns
-    -------
-    numpy.ndarray, shape (3, 3)
-        Rank <= 2 matrix, same scale as ``F`` (not renormalized).
+    ``F`` (3, 3), an estimate of a fundamental matrix; returns a (3, 3) matrix of rank <= 2 at the same
+    scale as ``F`` (not renormalized).
     """
     F = check_matrix(F, "F")
     U, s, Vt = np.linalg.svd(F)
@@ -273,10 +266,8 @@ def fundamental_from_pose(R: np.ndarray, t: np.ndarray, K1: np.ndarray, K2: np.n
 
     Parameters
     ----------
-    R : array_like, shape (3, 3)
-        Rotation ``cam2_from_cam1``.
-    t : array_like, shape (3,)
-        Translation ``cam2_from_cam1``, any length.
+    R, t : array_like, shapes (3, 3) and (3,)
+        Pose ``cam2_from_cam1``; ``t`` of any length.
     K1, K2 : array_like, shape (3, 3)
         Pinhole intrinsics of cameras 1 and 2 (pixels).
 
