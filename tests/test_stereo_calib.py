@@ -180,7 +180,7 @@ def test_mono_calibration_and_bad_views(rendered_rig):
     with pytest.raises(CalibrationError, match="2 usable views, at least 3"):
         calibrate_camera(_views(lefts[:2], left_paths[:2]))
     cv2.imwrite(str(folder / "blank.png"), blank)
-    with pytest.raises(CalibrationError, match=r"any of the 2 images tried.*--board 6x9"):
+    with pytest.raises(CalibrationError, match=r"^board: .*any of the 2 images tried.*other orientation, 6x9"):
         detect_views([folder / "blank.png", folder / "blank.png"], BOARD)
     with pytest.raises(InputError, match="left images"):
         calibrate_stereo(detect_views(left_paths[:4], BOARD), detect_views(right_paths[:3], BOARD))

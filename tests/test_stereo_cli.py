@@ -215,7 +215,8 @@ def test_calibrate_bad_input(board_files, tmp_path):
     out = tmp_path / "rig.yaml"
     no_board = invoke("calibrate", "--left", f"{board_files}/blank*.png", "-o", out)
     assert no_board.exit_code == 2
-    assert "any of the 4 images tried" in no_board.output and "--board 6x9" in no_board.output
+    assert no_board.output.count("--board:") == 1 and "any of the 4 images tried" in no_board.output
+    assert "try the other orientation, 6x9" in no_board.output
     few = invoke(
         "calibrate", "--left", f"{board_files}/left[01].png", "--left", f"{board_files}/blank0.png", "-o", out
     )

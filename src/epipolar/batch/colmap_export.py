@@ -64,6 +64,6 @@ def export_colmap(
 def _image_entry(cache: FeatureCache, name: str, digest: str, cameras: CameraSet) -> ImageEntry:
     cached = cache.load(digest)
     if cached is None:
-        raise InputError(f"--colmap: the features of {name} are not in the cache {cache.root}")
+        raise InputError(f"colmap: the features of {name} are not in the cache {cache.root}")
     features, size = cached
     return ImageEntry(name, size, cameras.camera_of(name), features.pts)

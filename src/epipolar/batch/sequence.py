@@ -1,14 +1,14 @@
 """VO / SLAM initialization: for each reference frame, the first later frame with enough parallax.
 
-The guide's advice for initialization is to "pick frame pairs with enough parallax": consecutive
-frames of a forward-moving camera have almost none, so the two-view geometry is flat and the
-translation direction is noise. For each reference frame i this tries i+1, i+2, ... (up to
-``max_gap``) and keeps the first frame j whose pair is reliable, neither planar nor panoramic
-(a homography explains those, see the diagnosis), and whose median triangulation angle reaches
-``min_angle_deg`` (default 1 deg, ORB-SLAM's initializer's minimum parallax; with the default
-diagnosis options a reliable verdict already implies it, raise it for a wider baseline). On KITTI's
-forward motion the median angle grows slowly with the gap (about 1.0 deg at 3 frames, 1.4 deg at 8):
-points near the epipole hardly move.
+A monocular initializer needs a pair with enough parallax (ORB-SLAM's, Mur-Artal et al. 2015,
+section IV, refuses the others): consecutive frames of a forward-moving camera have almost none, so
+the two-view geometry is flat and the translation direction is noise. For each reference frame i
+this tries i+1, i+2, ... (up to ``max_gap``) and keeps the first frame j whose pair is reliable,
+neither planar nor panoramic (a homography explains those, see the diagnosis), and whose median
+triangulation angle reaches ``min_angle_deg`` (default 1 deg, ORB-SLAM's initializer's minimum
+parallax; with the default diagnosis options a reliable verdict already implies it, raise it for a
+wider baseline). Under forward motion the median angle grows slowly with the gap: points near the
+epipole hardly move.
 
 The pairs go through the batch runner gap by gap, only for the references still without a choice,
 so they share its feature cache (one detection per frame) and its resumable results file.
@@ -27,6 +27,7 @@ from epipolar.camera import Camera
 from epipolar.config import AnalyzeOptions
 from epipolar.errors import InputError
 from epipolar.io.images import _SUFFIX_FORMAT
+from epipolar.validation import check_integer
 
 VIDEO_SUFFIXES = {".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v", ".mpg", ".mpeg", ".wmv"}
 #: Configurations a homography explains: no usable translation for initialization.
@@ -40,8 +41,7 @@ def list_frames(source: str | Path, work: str | Path, every: int = 1) -> tuple[P
         (folder, frame names in order), every ``every``-th frame.
     """
     src = Path(source)
-    if every < 1:
-        raise InputError(f"--every: expected an integer >= 1, got {every}")
+    every = check_integer(every, "every", 1)
     if src.is_dir():
         names = sorted(p.name for p in src.iterdir() if p.suffix.lower() in _SUFFIX_FORMAT and p.is_file())
         folder = src
@@ -77,7 +77,7 @@ def _extract_video(video: Path, folder: Path) -> tuple[Path, list[str]]:
                 break
             name = f"frame_{len(names):06d}.png"
             if not cv2.imwrite(str(folder / name), frame):
-                raise InputError(f"--work: cannot write frames into {folder}")
+                raise InputError(f"work: cannot write frames into {folder}")
             names.append(name)
     finally:
         capture.release()
@@ -140,9 +140,8 @@ def select_initial_pairs(
         (chosen pairs in reference order, references without a pair, stats of the runs summed).
     """
     if camera is None:
-        raise InputError("--camera: expected a camera; the parallax of a pair needs intrinsics")
-    if max_gap < 1:
-        raise InputError(f"--max-gap: expected an integer >= 1, got {max_gap}")
+        raise InputError("camera: expected a camera; the parallax of a pair needs intrinsics")
+    max_gap = check_integer(max_gap, "max_gap", 1)
     work = Path(work)
     work.mkdir(parents=True, exist_ok=True)
     folder, names = list_frames(source, work, every)
@@ -153,22 +152,14 @@ def select_initial_pairs(
     total = BatchStats()
     open_refs = list(range(len(names) - 1))
     with dask_client(workers, scheduler) as client:
+        # The same runner settings for every gap: one cache, one results file, one cluster.
+        runner = {"cameras": cameras, "options": options, "cache_root": cache, "client": client}
         for gap in range(1, max_gap + 1):
             refs = [i for i in open_refs if i + gap < len(names)]
             if not refs:
                 break
             pairs = [Pair(names[i], names[i + gap]) for i in refs]
-            stats = run_batch(
-                pairs,
-                folder,
-                results,
-                cameras=cameras,
-                options=options,
-                cache_root=cache,
-                client=client,
-                on_start=on_start,
-                on_row=on_row,
-            )
+            stats = run_batch(pairs, folder, results, **runner, on_start=on_start, on_row=on_row)
             _add(total, stats)
             wanted = {pair.key for pair in pairs}
             rows = {row["pair"]: row for row in iter_rows(results) if row["pair"] in wanted}

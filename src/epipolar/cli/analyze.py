@@ -11,53 +11,35 @@ from rich.console import Console
 from epipolar.cli.common import (
     EXIT_GATE,
     EXIT_RELIABLE,
-    BackendOption,
-    Camera2Option,
-    CameraOption,
-    CrossCheckOption,
-    FeaturesOption,
-    K2Option,
-    KOption,
-    Mask1Option,
-    Mask2Option,
-    MaxFeaturesOption,
-    MaxPixelsOption,
-    MaxSideOption,
-    PresetOption,
-    RatioOption,
-    SeedOption,
-    ThresholdOption,
-    TopKOption,
-    analysis_options,
     app,
     check_writable,
     guarded,
-    load_cameras,
     stderr,
     write_json,
 )
+from epipolar.cli.flags import (
+    Image1,
+    Image2,
+    Mask1Option,
+    Mask2Option,
+    MaxPixelsOption,
+    QuietOption,
+    with_analysis_flags,
+    with_camera_flags,
+)
 from epipolar.cli.outputs import FiguresOption, check_figures_dir, write_outputs
+from epipolar.config import AnalyzeOptions
 
 
 @app.command()
 @guarded
+@with_camera_flags()
+@with_analysis_flags()
 def analyze(
-    image1: Annotated[Path, typer.Argument(help="First image.", show_default=False)],
-    image2: Annotated[Path, typer.Argument(help="Second image.", show_default=False)],
-    camera: CameraOption = None,
-    K: KOption = None,
-    camera2: Camera2Option = None,
-    K2: K2Option = None,
-    features: FeaturesOption = None,
-    max_features: MaxFeaturesOption = None,
-    max_image_side: MaxSideOption = None,
-    ratio: RatioOption = None,
-    cross_check: CrossCheckOption = False,
-    top_k: TopKOption = None,
-    threshold: ThresholdOption = None,
-    backend: BackendOption = None,
-    preset: PresetOption = None,
-    seed: SeedOption = None,
+    image1: Image1,
+    image2: Image2,
+    cameras: tuple = (None, None),  # the camera flags (with_camera_flags)
+    options: AnalyzeOptions = None,  # the analysis flags (with_analysis_flags)
     json_out: Annotated[
         str | None, typer.Option("--json", help="Write JSON to this file ('-' = stdout).")
     ] = None,
@@ -69,7 +51,7 @@ def analyze(
     max_pixels: MaxPixelsOption = 100_000_000,
     mask1: Mask1Option = None,
     mask2: Mask2Option = None,
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No summary.")] = False,
+    quiet: QuietOption = False,
     report: Annotated[str | None, typer.Option("--report", help="Also write the HTML report here.")] = None,
     figures: FiguresOption = None,
     matches_from: Annotated[
@@ -85,25 +67,13 @@ def analyze(
 
     Exit code 0: reliable; 1: weak or unreliable geometry; 2: bad input.
     """
-    from epipolar.summary import print_summary
+    from epipolar.terminal import print_summary
     from epipolar.twoview import analyze as run
 
     check_writable(json_out, "--json")
     check_writable(report, "--report", stdout_ok=False)
     check_figures_dir(figures)
-    cam1, cam2 = load_cameras(camera, K, camera2, K2)
-    options = analysis_options(
-        preset,
-        features=features,
-        max_features=max_features,
-        max_image_side=max_image_side,
-        ratio=ratio,
-        cross_check=cross_check or None,
-        top_k=top_k,
-        threshold_px=threshold,
-        backend=backend,
-        seed=seed,
-    )
+    cam1, cam2 = cameras
     matches = None
     if matches_from is not None:
         from epipolar.io.colmap_db import read_pair_matches

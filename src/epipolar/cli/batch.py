@@ -23,20 +23,6 @@ from rich.text import Text
 from epipolar.cli.common import (
     EXIT_GATE,
     EXIT_RELIABLE,
-    BackendOption,
-    CameraOption,
-    CrossCheckOption,
-    FeaturesOption,
-    KOption,
-    MaxFeaturesOption,
-    MaxPixelsOption,
-    MaxSideOption,
-    PresetOption,
-    RatioOption,
-    SeedOption,
-    ThresholdOption,
-    TopKOption,
-    analysis_options,
     app,
     check_writable,
     guarded,
@@ -45,6 +31,8 @@ from epipolar.cli.common import (
     write_json,
 )
 from epipolar.cli.files import check_output_folder
+from epipolar.cli.flags import CameraOption, KOption, MaxPixelsOption, with_analysis_flags
+from epipolar.config import AnalyzeOptions
 from epipolar.errors import InputError
 
 
@@ -162,6 +150,7 @@ def print_summary(summary: dict[str, Any], console: Console) -> None:
 
 @app.command()
 @guarded
+@with_analysis_flags()
 def batch(
     pairs: Annotated[
         Path, typer.Argument(help="Pair list: 'name1 name2' lines (hloc) or a .csv.", show_default=False)
@@ -197,16 +186,7 @@ def batch(
     ] = None,
     retry_errors: Annotated[bool, typer.Option(help="Run the pairs whose row is an error again.")] = False,
     fail_on: Annotated[FailOn, typer.Option(help="Rows that make the exit code 1.")] = FailOn.error,
-    features: FeaturesOption = None,
-    max_features: MaxFeaturesOption = None,
-    max_image_side: MaxSideOption = None,
-    ratio: RatioOption = None,
-    cross_check: CrossCheckOption = False,
-    top_k: TopKOption = None,
-    threshold: ThresholdOption = None,
-    backend: BackendOption = None,
-    preset: PresetOption = None,
-    seed: SeedOption = None,
+    options: AnalyzeOptions = None,  # the analysis flags (with_analysis_flags)
     max_pixels: MaxPixelsOption = 100_000_000,
     quiet: QuietOption = False,
 ) -> None:
@@ -230,18 +210,6 @@ def batch(
         camera_set = load_camera_map(cameras)
     else:
         camera_set = CameraSet(default=load_cameras(camera, K, None, None)[0])
-    options = analysis_options(
-        preset,
-        features=features,
-        max_features=max_features,
-        max_image_side=max_image_side,
-        ratio=ratio,
-        cross_check=cross_check or None,
-        top_k=top_k,
-        threshold_px=threshold,
-        backend=backend,
-        seed=seed,
-    )
     with _Reporter(quiet, "pairs") as reporter:
         stats = run_batch(
             pair_list,
@@ -288,6 +256,7 @@ def _export_colmap(output: Path, wanted: set[str], db: Path, cache, options, cam
 
 @app.command()
 @guarded
+@with_analysis_flags("features", "max_features", "max_image_side", "threshold", "backend", "preset", "seed")
 def sequence(
     frames: Annotated[
         Path, typer.Argument(help="A folder of frames (sorted by name) or a video.", show_default=False)
@@ -306,13 +275,7 @@ def sequence(
     every: Annotated[int, typer.Option(help="Use every N-th frame.")] = 1,
     workers: WorkersOption = None,
     scheduler: SchedulerOption = None,
-    features: FeaturesOption = None,
-    max_features: MaxFeaturesOption = None,
-    max_image_side: MaxSideOption = None,
-    threshold: ThresholdOption = None,
-    backend: BackendOption = None,
-    preset: PresetOption = None,
-    seed: SeedOption = None,
+    options: AnalyzeOptions = None,  # the analysis flags (with_analysis_flags)
     max_pixels: MaxPixelsOption = 100_000_000,
     quiet: QuietOption = False,
 ) -> None:
@@ -328,15 +291,6 @@ def sequence(
     if min_angle < 0:
         raise InputError(f"--min-angle: expected degrees >= 0, got {min_angle}")
     cam = load_cameras(camera, K, None, None)[0]
-    options = analysis_options(
-        preset,
-        features=features,
-        max_features=max_features,
-        max_image_side=max_image_side,
-        threshold_px=threshold,
-        backend=backend,
-        seed=seed,
-    )
     with _Reporter(quiet or json_out == "-", "pairs") as reporter:
         chosen, without, stats = select_initial_pairs(
             frames,
@@ -365,32 +319,36 @@ def sequence(
     if json_out is not None:
         write_json(payload, json_out)
     if not quiet:
-        console = stderr if json_out == "-" else Console()
-        table = Table(title=f"initialization pairs: {len(chosen)} of {len(chosen) + len(without)} references")
-        for column in ("reference", "frame", "gap", "median angle (deg)", "E inliers", "configuration"):
-            table.add_column(
-                column, justify="right" if column in ("gap", "median angle (deg)", "E inliers") else "left"
-            )
-        for entry in chosen:
-            angle = entry["median_triangulation_angle_deg"]
-            table.add_row(
-                entry["reference"],
-                entry["frame"],
-                str(entry["gap"]),
-                "-" if angle is None else f"{angle:.2f}",
-                str(entry["num_inliers"]),
-                entry["configuration"],
-            )
-        console.print(table)
-        if without:
-            console.print(
-                f"no pair within {max_gap} frames for: {', '.join(without[:10])}"
-                + (" ..." if len(without) > 10 else ""),
-                highlight=False,
-            )
+        _print_initial_pairs(stderr if json_out == "-" else Console(), chosen, without, stats, max_gap)
+    raise typer.Exit(EXIT_RELIABLE if chosen else EXIT_GATE)
+
+
+def _print_initial_pairs(console: Console, chosen: list, without: list, stats, max_gap: int) -> None:
+    """The table of the chosen initialization pairs and the references without one."""
+    table = Table(title=f"initialization pairs: {len(chosen)} of {len(chosen) + len(without)} references")
+    for column in ("reference", "frame", "gap", "median angle (deg)", "E inliers", "configuration"):
+        table.add_column(
+            column, justify="right" if column in ("gap", "median angle (deg)", "E inliers") else "left"
+        )
+    for entry in chosen:
+        angle = entry["median_triangulation_angle_deg"]
+        table.add_row(
+            entry["reference"],
+            entry["frame"],
+            str(entry["gap"]),
+            "-" if angle is None else f"{angle:.2f}",
+            str(entry["num_inliers"]),
+            entry["configuration"],
+        )
+    console.print(table)
+    if without:
         console.print(
-            f"{stats.ran} pairs run, {stats.skipped} already done; frames detected {stats.detections}, "
-            f"cache hits {stats.cache_hits}",
+            f"no pair within {max_gap} frames for: {', '.join(without[:10])}"
+            + (" ..." if len(without) > 10 else ""),
             highlight=False,
         )
-    raise typer.Exit(EXIT_RELIABLE if chosen else EXIT_GATE)
+    console.print(
+        f"{stats.ran} pairs run, {stats.skipped} already done; frames detected {stats.detections}, "
+        f"cache hits {stats.cache_hits}",
+        highlight=False,
+    )

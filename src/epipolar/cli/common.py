@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import functools
 import json
-import os
+import re
 import sys
 from enum import Enum
 from pathlib import Path
@@ -20,16 +20,14 @@ import typer
 from rich.console import Console
 from typer.core import TyperGroup
 
-from epipolar.config import PRESETS
 from epipolar.errors import EpipolarError, InputError, OptionError
-from epipolar.estimation.backends import BACKENDS
-from epipolar.features import DETECTORS
+from epipolar.wording import flag_of
 
 
 class _OneLineUsageErrors(TyperGroup):
     """Usage errors (unknown option, a value that is not a number, a missing argument) as one line.
 
-    Typer draws them as a multi-line box; DESIGN.md promises one line on stderr and exit code 2 for
+    Typer draws them as a multi-line box; docs/cli.md promises one line on stderr and exit code 2 for
     every failure, so a pipeline's log stays greppable.
     """
 
@@ -61,11 +59,6 @@ app = typer.Typer(
     help="Two-view geometry you can trust: F / E / H, pose, points and a verdict.",
 )
 
-# Choices come from the registries, never from a second list.
-FeatureName = Enum("FeatureName", {name: name for name in DETECTORS}, type=str)
-BackendName = Enum("BackendName", {name: name for name in BACKENDS}, type=str)
-PresetName = Enum("PresetName", {name: name for name in PRESETS}, type=str)
-
 state = {"debug": False}
 stderr = Console(stderr=True)
 
@@ -91,7 +84,7 @@ def guarded(command):
         except EpipolarError as exc:
             if state["debug"]:
                 raise
-            stderr.print(f"[red]error:[/red] {exc}", highlight=False, soft_wrap=True)
+            stderr.print(f"[red]error:[/red] {as_cli_message(exc)}", highlight=False, soft_wrap=True)
             raise typer.Exit(EXIT_INPUT) from None
         except Exception as exc:  # a bug of ours: still one line, and a way to see more
             if state["debug"]:
@@ -162,14 +155,47 @@ def _camera_of_file(spec: Path, flag: str, first_is_fine: bool):
     return calib.camera(which)
 
 
-# Option fields whose command-line flag has another name; errors name the flag the user typed.
-_FLAG_OF_OPTION = {"threshold_px": "--threshold"}
+#: Library arguments (not option fields) that errors name and that are flags of some command; with
+#: ``wording.flag_of``, the one place where an argument name becomes the flag a user typed. Names not
+#: listed here (``left``, ``pts1``, ...) are left as they are: positional arguments or no flag at all.
+_ARGUMENT_FLAGS = {
+    "board",
+    "colmap",
+    "matches_from",
+    "rig",
+    "calib",
+    "camera",
+    "cameras",
+    "every",
+    "max_gap",
+    "work",
+    "z_range",
+    "workers",
+    "scheduler",
+}
+_NAMES = re.compile(r"^([a-z][a-z0-9_]*(?:, [a-z][a-z0-9_]*)*): ")
+
+
+def as_cli_message(exc: EpipolarError) -> str:
+    """The error's text with the argument names it starts with turned into flags.
+
+    Library errors start with the names of the arguments they are about (``"rig: calibrated for
+    ..."``). An ``OptionError`` names option fields, each a flag; other errors name a flag only
+    when every name is in ``_ARGUMENT_FLAGS``.
+    """
+    text = str(exc)
+    found = _NAMES.match(text)
+    if found is None:
+        return text
+    names = found.group(1).split(", ")
+    if not isinstance(exc, OptionError) and not all(name in _ARGUMENT_FLAGS for name in names):
+        return text
+    return ", ".join(flag_of(name) for name in names) + text[found.end(1) :]
 
 
 def as_cli_option_error(exc: OptionError) -> OptionError:
-    name, _, rest = str(exc).partition(":")
-    flag = _FLAG_OF_OPTION.get(name, "--" + name.replace("_", "-"))
-    return OptionError(f"{flag}:{rest}")
+    """The same OptionError naming the flag (``threshold_px: ...`` -> ``--threshold: ...``)."""
+    return OptionError(as_cli_message(exc))
 
 
 def analysis_options(preset: Enum | None, **flags: Any):
@@ -195,14 +221,12 @@ def check_writable(destination: str | None, flag: str, stdout_ok: bool = True) -
         if not stdout_ok:
             raise InputError(f"{flag}: expected a file path ('-' means standard output only for --json)")
         return
+    from epipolar.cli.files import check_can_write
+
     path = Path(destination)
     if path.is_dir():
         raise InputError(f"{flag}: expected a file path, got a directory: {path}")
-    parent = path.parent if str(path.parent) else Path(".")
-    if not parent.is_dir():
-        raise InputError(f"{flag}: folder does not exist: {parent}")
-    if not os.access(parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
-        raise InputError(f"{flag}: cannot write {path}: permission denied")
+    check_can_write(path, flag)
 
 
 def write_json(payload: dict, destination: str) -> None:
@@ -217,49 +241,29 @@ def write_json(payload: dict, destination: str) -> None:
         raise InputError(f"--json: cannot write {destination}: {exc.strerror or exc}") from None
 
 
-# Camera options shared by every command that takes a pair of images.
-CameraOption = Annotated[
-    Path | None,
-    typer.Option(
-        "--camera",
-        help="Calibration file of camera 1 (formats: docs/cli.md); FILE#name picks one camera of a file.",
-    ),
-]
-KOption = Annotated[
-    str | None, typer.Option("--K", help="Camera 1 intrinsics 'fx,fy,cx,cy', 9 numbers of K or 12 of P.")
-]
-Camera2Option = Annotated[
-    Path | None,
-    typer.Option("--camera2", help="Calibration file of camera 2, e.g. rig.yaml#right (default: camera 1)."),
-]
-K2Option = Annotated[str | None, typer.Option("--K2", help="Camera 2 intrinsics, as --K.")]
-MaxPixelsOption = Annotated[
-    int,
-    typer.Option(
-        "--max-pixels", min=1, help="Refuse images over this many pixels, from the header (default 100 MP)."
-    ),
-]
-
-# Analysis options shared by analyze, report, batch and sequence (None: the preset's value).
-FeaturesOption = Annotated[FeatureName | None, typer.Option(help="Detector.")]
-MaxFeaturesOption = Annotated[int | None, typer.Option(help="Feature budget per image.")]
-MaxSideOption = Annotated[
-    int | None, typer.Option(help="Detect on images downscaled to this longer side (px).")
-]
-RatioOption = Annotated[float | None, typer.Option(help="Lowe ratio-test bound (default 0.8).")]
-CrossCheckOption = Annotated[bool, typer.Option(help="Keep only mutual nearest-neighbour matches.")]
-TopKOption = Annotated[int | None, typer.Option(help="Keep at most K best matches before RANSAC.")]
-ThresholdOption = Annotated[float | None, typer.Option(help="Inlier threshold, px.")]
-BackendOption = Annotated[BackendName | None, typer.Option(help="Robust estimator.")]
-PresetOption = Annotated[PresetName | None, typer.Option(help="Named option preset.")]
-SeedOption = Annotated[int | None, typer.Option(help="RANSAC seed.")]
-
-
-Mask1Option = Annotated[
-    Path | None,
-    typer.Option("--mask1", help="Feature mask of image 1 (an image of its size; non-zero = detect here)."),
-]
-Mask2Option = Annotated[
-    Path | None,
-    typer.Option("--mask2", help="Feature mask of image 2 (an image of its size; non-zero = detect here)."),
-]
+# The flag declarations live in cli/flags.py; re-exported here for the commands that import them from
+# this module.
+from epipolar.cli.flags import (  # noqa: E402, F401
+    ANALYSIS_FLAGS,
+    BackendName,
+    BackendOption,
+    Camera2Option,
+    CameraOption,
+    CrossCheckOption,
+    FeatureName,
+    FeaturesOption,
+    K2Option,
+    KOption,
+    MaxFeaturesOption,
+    MaxPixelsOption,
+    MaxSideOption,
+    PresetName,
+    PresetOption,
+    QuietOption,
+    RatioOption,
+    ScaleRigOption,
+    SeedOption,
+    ThresholdOption,
+    TopKOption,
+    with_analysis_flags,
+)

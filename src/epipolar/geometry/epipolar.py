@@ -56,20 +56,9 @@ def epilines_in_image2(F: np.ndarray, pts1: np.ndarray) -> np.ndarray:
 
 
 def epilines_in_image1(F: np.ndarray, pts2: np.ndarray) -> np.ndarray:
-    """Epipolar lines in image 1 of points of image 2, ``l1 = F^T x2``.
-
-    Parameters
-    ----------
-    F : array_like, shape (3, 3)
-        Fundamental matrix with ``x2^T F x1 = 0``.
-    pts2 : array_like, shape (N, 2)
-        Pixel points ``(x, y)`` in image 2.
-
-    Returns
-    -------
-    numpy.ndarray, shape (N, 3)
-        Lines ``(a, b, c)`` in image-1 pixels with ``a^2 + b^2 = 1`` (rows with ``a = b = 0`` unnormalized).
-    """
+    """Epipolar lines in image 1 of points of image 2, ``l1 = F^T x2``: :func:`epilines_in_image2` with
+    the images swapped. ``pts2`` (N, 2) pixels of image 2; returns (N, 3) lines in image-1 pixels with
+    ``a^2 + b^2 = 1`` (rows with ``a = b = 0`` unnormalized)."""
     F = check_matrix(F, "F")
     pts2 = check_points(pts2, "pts2")
     return _normalize_lines(to_homogeneous(pts2) @ F)
@@ -100,19 +89,8 @@ def symmetric_epipolar_distance(F: np.ndarray, pts1: np.ndarray, pts2: np.ndarra
     """RMS of the two point-to-epipolar-line distances (Hartley & Zisserman 11.4.3).
 
     ``sqrt((d(x2, F x1)^2 + d(x1, F^T x2)^2) / 2)``: the RMS (not the sum) keeps it comparable with a
-    one-image pixel threshold.
-
-    Parameters
-    ----------
-    F : array_like, shape (3, 3)
-        Fundamental matrix with ``x2^T F x1 = 0``.
-    pts1, pts2 : array_like, shape (N, 2)
-        Corresponding pixel points ``(x, y)`` in images 1 and 2.
-
-    Returns
-    -------
-    numpy.ndarray, shape (N,)
-        Distances in px.
+    one-image pixel threshold. ``F`` (3, 3) with ``x2^T F x1 = 0``, ``pts1, pts2`` (N, 2) corresponding
+    pixel points; returns the (N,) distances in px.
     """
     F = _unit_scale(check_matrix(F, "F"))
     pts1, pts2 = check_point_pair(pts1, pts2)
@@ -188,15 +166,8 @@ def normalize_up_to_scale(M: np.ndarray) -> np.ndarray:
 def enforce_rank2(F: np.ndarray) -> np.ndarray:
     """Closest rank-2 matrix in Frobenius norm: zero the smallest singular value (H&Z 11.1.1).
 
-    Parameters
-    ----------
-    F : array_like, shape (3, 3)
-        Estimate of a fundamental matrix.
-
-    Returns
-    -------
-    numpy.ndarray, shape (3, 3)
-        Rank <= 2 matrix, same scale as ``F`` (not renormalized).
+    ``F`` (3, 3), an estimate of a fundamental matrix; returns a (3, 3) matrix of rank <= 2 at the same
+    scale as ``F`` (not renormalized).
     """
     F = check_matrix(F, "F")
     U, s, Vt = np.linalg.svd(F)
@@ -295,10 +266,8 @@ def fundamental_from_pose(R: np.ndarray, t: np.ndarray, K1: np.ndarray, K2: np.n
 
     Parameters
     ----------
-    R : array_like, shape (3, 3)
-        Rotation ``cam2_from_cam1``.
-    t : array_like, shape (3,)
-        Translation ``cam2_from_cam1``, any length.
+    R, t : array_like, shapes (3, 3) and (3,)
+        Pose ``cam2_from_cam1``; ``t`` of any length.
     K1, K2 : array_like, shape (3, 3)
         Pinhole intrinsics of cameras 1 and 2 (pixels).
 

@@ -166,11 +166,11 @@ def write_database(path: str | Path, images: list[ImageEntry], pairs: list[PairG
     """
     target = Path(path)
     if target.exists():
-        raise InputError(f"--colmap: {target} exists; COLMAP databases are written new, remove it first")
+        raise InputError(f"colmap: {target} exists; COLMAP databases are written new, remove it first")
     try:
         connection = sqlite3.connect(target)
     except sqlite3.Error as exc:
-        raise InputError(f"--colmap: cannot create {target}: {exc}") from None
+        raise InputError(f"colmap: cannot create {target}: {exc}") from None
     with connection:
         for statement in _SCHEMA:
             connection.execute(statement)
@@ -275,13 +275,13 @@ def read_pair_matches(path: str | Path, name1: str, name2: str, verified: bool =
     """
     source = Path(path)
     if not source.is_file():
-        raise InputError(f"--matches-from: expected a COLMAP database file, got {source} (not found)")
+        raise InputError(f"matches_from: expected a COLMAP database file, got {source} (not found)")
     try:
         connection = sqlite3.connect(f"file:{source}?mode=ro", uri=True)
         with connection:
             return _read_pair(connection, source, name1, name2, verified)
     except sqlite3.DatabaseError as exc:
-        raise InputError(f"--matches-from: {source} is not a COLMAP database ({exc})") from None
+        raise InputError(f"matches_from: {source} is not a COLMAP database ({exc})") from None
 
 
 def _read_pair(connection, source: Path, name1: str, name2: str, verified: bool) -> Matches:
@@ -300,14 +300,14 @@ def _read_pair(connection, source: Path, name1: str, name2: str, verified: bool)
             "colmap",
         )
     if row is None or row[1] is None:
-        raise InputError(f"--matches-from: {source} has no matches for {name1} {name2}")
+        raise InputError(f"matches_from: {source} has no matches for {name1} {name2}")
     indices = np.frombuffer(row[1], dtype="<u4").reshape(-1, 2).astype(np.int64)
     if ids[0] > ids[1]:
         indices = indices[:, ::-1]
     if indices.size and (
         indices[:, 0].max() >= len(keypoints[0]) or indices[:, 1].max() >= len(keypoints[1])
     ):
-        raise InputError(f"--matches-from: {source} has matches past the keypoints of {name1} {name2}")
+        raise InputError(f"matches_from: {source} has matches past the keypoints of {name1} {name2}")
     n = indices.shape[0]
     return Matches(
         pts1=keypoints[0][indices[:, 0]],
@@ -330,7 +330,7 @@ def _image_id(connection, source: Path, name: str) -> int:
         row = connection.execute("SELECT image_id FROM images WHERE name = ?", (candidate,)).fetchone()
         if row is not None:
             return int(row[0])
-    raise InputError(f"--matches-from: image {name!r} is not in {source}")
+    raise InputError(f"matches_from: image {name!r} is not in {source}")
 
 
 def _keypoints(connection, image_id: int) -> np.ndarray:

@@ -158,8 +158,8 @@ def detect_views(
         other = f"{board.rows}x{board.cols}"
         what = "inner corners" if board.kind == "chessboard" else "squares"
         raise CalibrationError(
-            f"no {board.cols}x{board.rows} {board.kind} found in any of the {len(paths)} images tried: "
-            f"is the board size right? --board counts {what} (a chessboard of 10x7 squares is 9x6); "
-            f"try the other orientation --board {other}"
+            f"board: no {board.cols}x{board.rows} {board.kind} found in any of the {len(paths)} images "
+            f"tried: is the board size right? It counts {what} (a chessboard of 10x7 squares is 9x6); "
+            f"try the other orientation, {other}"
         )
     return Views(paths, detections, size)

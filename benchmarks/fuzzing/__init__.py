@@ -3,7 +3,7 @@
 Real inputs (an image pair rendered from a scikit-image photograph, calibration files in every format
 we read) are mutated — truncated, bytes flipped, headers corrupted, dimensions lied about, files swapped —
 and each command is run on them, time-bounded. A case passes when the command either works (exit 0 or 1)
-or fails the way DESIGN.md promises: exit code 2 and exactly one line on stderr, with no traceback and no
+or fails the way docs/cli.md promises: exit code 2 and exactly one line on stderr, with no traceback and no
 "internal error". Hangs are cases that exceed the time bound.
 
 Cases run in one long-lived worker process (imports are paid once); a case that hangs gets the worker
@@ -14,9 +14,9 @@ killed and a fresh one started, so a hang is counted, never waited out.
     summarize(outcomes)  # {"cases": 300, "traceback": 0, "hang": 0, "bad_failure": 0, ...}
 """
 
-from epipolar.bench.fuzz.cases import CASE_BUILDERS, CASE_WEIGHTS, Case, generate_cases, lost_or_duplicated
-from epipolar.bench.fuzz.mutations import BINARY_MUTATIONS, TEXT_MUTATIONS
-from epipolar.bench.fuzz.runner import (
+from fuzzing.cases import CASE_BUILDERS, CASE_WEIGHTS, Case, generate_cases, lost_or_duplicated
+from fuzzing.mutations import BINARY_MUTATIONS, TEXT_MUTATIONS
+from fuzzing.runner import (
     BAD_FAILURE,
     CLEAN_ERROR,
     DATA_LOSS,
@@ -28,7 +28,7 @@ from epipolar.bench.fuzz.runner import (
     run_cases,
     summarize,
 )
-from epipolar.bench.fuzz.seeds import write_seed_inputs
+from fuzzing.seeds import write_seed_inputs
 
 __all__ = [
     "BAD_FAILURE",
