@@ -26,7 +26,7 @@ from epipolar.batch.runner import BatchStats, dask_client, run_batch
 from epipolar.camera import Camera
 from epipolar.config import AnalyzeOptions
 from epipolar.errors import InputError
-from epipolar.io.images import _SUFFIX_FORMAT
+from epipolar.io.image_formats import SUFFIX_FORMAT
 
 VIDEO_SUFFIXES = {".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v", ".mpg", ".mpeg", ".wmv"}
 #: Configurations a homography explains: no usable translation for initialization.
@@ -43,7 +43,7 @@ def list_frames(source: str | Path, work: str | Path, every: int = 1) -> tuple[P
     if every < 1:
         raise InputError(f"--every: expected an integer >= 1, got {every}")
     if src.is_dir():
-        names = sorted(p.name for p in src.iterdir() if p.suffix.lower() in _SUFFIX_FORMAT and p.is_file())
+        names = sorted(p.name for p in src.iterdir() if p.suffix.lower() in SUFFIX_FORMAT and p.is_file())
         folder = src
     elif src.is_file() and src.suffix.lower() in VIDEO_SUFFIXES:
         folder, names = _extract_video(src, Path(work) / "frames")
