@@ -86,7 +86,9 @@ def _format_of(head: bytes, p: Path, name: str) -> str:
     fmt = sniff(head)
     if fmt is None:
         expected = SUFFIX_FORMAT.get(p.suffix.lower())
-        said = f"is named {p.suffix} but its content is not {expected}" if expected else "has an unknown format"
+        said = (
+            f"is named {p.suffix} but its content is not {expected}" if expected else "has an unknown format"
+        )
         raise ImageError(f"{name}: {p} {said} (starts with {head[:8]!r}); supported: {SUPPORTED}")
     return fmt
 
@@ -106,7 +108,8 @@ def decode_file(p: Path, name: str, max_pixels: int) -> np.ndarray:
     data, fmt, (width, height) = read_image_file(p, name, max_pixels)
     if width * height > max_pixels:
         raise ImageError(
-            f"{name}: {p} is {width}x{height} = {width * height} pixels, over the limit max_pixels={max_pixels}"
+            f"{name}: {p} is {width}x{height} = {width * height} pixels, "
+            f"over the limit max_pixels={max_pixels}"
         )
     problem = truncation(fmt, data)
     if problem:

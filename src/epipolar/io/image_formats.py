@@ -210,7 +210,7 @@ def _png_truncation(data: bytes) -> str | None:
 
 @dataclass(frozen=True)
 class PnmHeader:
-    """A Netpbm header: ``kind`` 1-7 (P1...P7), sizes, ``maxval`` (1 for bitmaps), PAM depth and tuple type."""
+    """A Netpbm header: ``kind`` 1-7 (P1...P7), sizes, ``maxval`` (1 for bitmaps), PAM depth, tuple type."""
 
     kind: int
     width: int

@@ -36,8 +36,17 @@ DEFAULT_MAX_PIXELS = 100_000_000
 _PIXEL_LIMIT: contextvars.ContextVar[int] = contextvars.ContextVar("max_pixels", default=DEFAULT_MAX_PIXELS)
 
 _SHAPES = "(H, W), (H, W, 1), (H, W, 3) or (H, W, 4)"
-__all__ = ["DEFAULT_MAX_PIXELS", "SUFFIX_FORMAT", "ImageNote", "current_pixel_limit", "image_size", "load_image",
-           "pixel_limit", "read_image_size", "to_gray"]
+__all__ = [
+    "DEFAULT_MAX_PIXELS",
+    "SUFFIX_FORMAT",
+    "ImageNote",
+    "current_pixel_limit",
+    "image_size",
+    "load_image",
+    "pixel_limit",
+    "read_image_size",
+    "to_gray",
+]
 
 
 @contextlib.contextmanager
@@ -177,8 +186,6 @@ def _from_array(image: np.ndarray, name: str, rgb: bool) -> np.ndarray:
     if out is image or not out.flags.c_contiguous or np.may_share_memory(out, image):
         out = np.array(out, order="C", copy=True)
     return out
-
-
 
 
 def _from_file(p: Path, name: str, max_pixels: int) -> np.ndarray:
