@@ -19,6 +19,7 @@ from rich.table import Table
 from epipolar.bench.stereo import disparity_metrics
 from epipolar.camera import Camera
 from epipolar.geometry import rotation_error_deg, translation_error_deg
+from epipolar.io import atomic
 from epipolar.io.pfm import write_pfm
 from epipolar.report import write_report
 from epipolar.results import TwoViewResult
@@ -144,7 +145,7 @@ def run_demo(output: Path, console: Console) -> bool:
     output.mkdir(parents=True, exist_ok=True)
     payload = result.to_dict(include_matrices=True)
     payload["demo_checks"] = [{"check": n, "value": v, "bound": b, "passed": p} for n, v, b, p in checks]
-    (output / "result.json").write_text(json.dumps(payload, indent=2, allow_nan=False) + "\n")
+    atomic.write_text(output / "result.json", json.dumps(payload, indent=2, allow_nan=False) + "\n")
     write_report(
         output / "report.html",
         result,

@@ -30,5 +30,9 @@ class OptionError(InputError):
     """An option has an unknown name or an out-of-range value."""
 
 
+class OutputError(EpipolarError):
+    """An output file cannot be written (full disk, read-only folder); the previous file is kept."""
+
+
 class BackendError(EpipolarError):
     """A third-party backend (OpenCV, PoseLib) failed in a way we could not turn into a result."""

@@ -1,9 +1,11 @@
 """The results file of a batch: one JSON line per pair, durable as soon as the pair finishes.
 
-Each row is written with one ``write`` of a complete line, then flushed and fsync'd, so after a crash
-or ``kill -9`` the file holds every finished row and at most one torn last line, which opening the
-log cuts off. A rerun reads the keys already present and skips them: no pair is computed twice and no
-key appears twice. Only one process appends at a time (an exclusive ``flock`` on the file).
+Each row is written as a complete line with ``os.write`` on the appending descriptor, then fsync'd, so
+after a crash or ``kill -9`` the file holds every finished row and at most one torn last line, which
+opening the log cuts off. A write that fails (a full disk) cuts its partial line at once and raises
+``OutputError`` saying how many rows are saved. A rerun reads the keys already present and skips
+them: no pair is computed twice and no key appears twice. Only one process appends at a time (an
+exclusive ``flock`` on the file).
 
 Row layout (JSON, no NaN): ``pair`` ("name1 name2"), ``image1``, ``image2``, ``status`` ("ok" or
 "error"), then for "ok" everything ``TwoViewResult.to_dict()`` gives (``verdict``, ``configuration``,
@@ -13,6 +15,7 @@ Row layout (JSON, no NaN): ``pair`` ("name1 name2"), ``image1``, ``image2``, ``s
 
 from __future__ import annotations
 
+import contextlib
 import fcntl
 import json
 import os
@@ -21,7 +24,8 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from epipolar.errors import InputError
+from epipolar.errors import InputError, OutputError
+from epipolar.io import atomic
 
 
 class ResultsLog:
@@ -46,7 +50,10 @@ class ResultsLog:
         self._handle = None
 
     def __enter__(self) -> ResultsLog:
-        self.path.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise atomic.output_error("--output", self.path.parent, exc) from None
         self._handle = self._open_locked(blocking=False)
         self._recover()
         return self
@@ -114,9 +121,22 @@ class ResultsLog:
         key = row["pair"]
         if key in self.status:
             raise ValueError(f"pair {key!r} is already in {self.path}")
-        self._handle.write(_encode(row))
-        self._handle.flush()
-        os.fsync(self._handle.fileno())
+        # os.write on the descriptor (opened for appending, so every write lands at the end): a
+        # failure then leaves nothing behind in a Python buffer that a later flush could half-write.
+        fd = self._handle.fileno()
+        end = os.fstat(fd).st_size
+        try:
+            data = memoryview(_encode(row))
+            while data:
+                data = data[os.write(fd, data) :]
+            os.fsync(fd)
+        except OSError as exc:
+            with contextlib.suppress(OSError):  # cut the partial row; else the next open cuts it
+                os.ftruncate(fd, end)
+            raise OutputError(
+                f"--output: cannot write {self.path}: {atomic.reason(exc)}; {len(self.status)} rows "
+                "saved, rerun the same command to resume"
+            ) from None
         self.status[key] = row.get("status", "ok")
 
 
@@ -207,10 +227,8 @@ def export_parquet(rows: list[dict[str, Any]], path: str | Path) -> Path:
             kind = types.get(name, pa.string())
         arrays[name] = pa.array(values, type=kind)
     target = Path(path)
-    try:
-        pq.write_table(pa.table(arrays), target)
-    except OSError as exc:
-        raise InputError(f"--parquet: cannot write {target}: {exc}") from None
+    with atomic.atomic_path(target, "--parquet") as temp:
+        pq.write_table(pa.table(arrays), temp)
     return target
 
 

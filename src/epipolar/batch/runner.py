@@ -16,6 +16,9 @@ import itertools
 import json
 import logging
 import os
+import signal
+import tempfile
+import threading
 import time
 import uuid
 from collections.abc import Callable, Iterator
@@ -186,24 +189,60 @@ def run_batch(
             events = _run_dask(job, todo, workers, scheduler, stats, client)
         else:
             events = _run_processes(job, todo, workers, stats)
-        for row, worker, detections in events:
-            if worker is not None:
-                stats.note_worker(worker)
-            for detected in detections:
-                if detected["worker"] is not None:
-                    stats.note_worker(detected["worker"])
-                if detected["error"] is None:
-                    stats.detections += int(detected["computed"])
-                    stats.cache_hits += int(not detected["computed"])
-            if row is None:
-                continue
-            row["settings"] = fingerprint
-            log.append(row)
-            stats.ran += 1
-            stats.errors += row["status"] == "error"
-            if on_row is not None:
-                on_row(row)
+        try:
+            _record(events, log, stats, fingerprint, on_row)
+        except KeyboardInterrupt:
+            # A second Ctrl-C while the workers shut down would tear the cleanup apart with tracebacks.
+            with _sigint_ignored():
+                events.close()
+            raise BatchInterrupted(len(log.status), log.path) from None
+        finally:
+            events.close()
     return stats
+
+
+def _record(events: Iterator[_Event], log: ResultsLog, stats: BatchStats, fingerprint: str, on_row) -> None:
+    """Append each finished row to the results log and count it (the driver is the only writer)."""
+    for row, worker, detections in events:
+        if worker is not None:
+            stats.note_worker(worker)
+        for detected in detections:
+            if detected["worker"] is not None:
+                stats.note_worker(detected["worker"])
+            if detected["error"] is None:
+                stats.detections += int(detected["computed"])
+                stats.cache_hits += int(not detected["computed"])
+        if row is None:
+            continue
+        row["settings"] = fingerprint
+        log.append(row)
+        stats.ran += 1
+        stats.errors += row["status"] == "error"
+        if on_row is not None:
+            on_row(row)
+
+
+class BatchInterrupted(KeyboardInterrupt):
+    """Ctrl-C (SIGINT) stopped a batch; ``rows_saved`` rows are in ``path`` and a rerun resumes."""
+
+    def __init__(self, rows_saved: int, path: Path) -> None:
+        super().__init__(f"interrupted: {rows_saved} rows saved in {path}")
+        self.rows_saved = rows_saved
+        self.path = path
+
+
+@contextmanager
+def _sigint_ignored() -> Iterator[None]:
+    """SIGINT ignored for the block (at the OS level, so processes started inside inherit it: Dask's
+    workers then leave Ctrl-C to the driver instead of each printing a KeyboardInterrupt traceback)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 @dataclass(frozen=True)
@@ -315,9 +354,15 @@ def _check_scheduler_address(address: str) -> None:
 
 
 @contextmanager
-def dask_client(workers: int | None = None, scheduler: str | None = None):
+def dask_client(workers: int | None = None, scheduler: str | None = None, dashboard: bool = False):
     """A ``distributed.Client`` on ``scheduler``, or on an embedded LocalCluster of ``workers``
-    single-threaded processes (closed on exit)."""
+    single-threaded processes (closed on exit).
+
+    The embedded cluster keeps its scratch files (worker locks, spilled data) in a temporary folder
+    removed on exit, not in a shared ``dask-scratch-space``; its HTTP server listens on a free port,
+    with the dashboard only when ``dashboard`` is asked for (on port 8787 if free), so that a busy
+    port 8787 never prints a warning.
+    """
     import dask
     from distributed import Client, LocalCluster
 
@@ -329,16 +374,19 @@ def dask_client(workers: int | None = None, scheduler: str | None = None):
         with client:
             yield client
         return
-    with _single_thread_env(), dask.config.set(CLUSTER_CONFIG):
-        cluster = LocalCluster(
-            n_workers=workers or default_workers(),
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=None,
-            silence_logs=logging.ERROR,
-        )
-    with cluster, Client(cluster) as client:
-        yield client
+    with tempfile.TemporaryDirectory(prefix="epipolar-dask-") as scratch:
+        with _single_thread_env(), dask.config.set(CLUSTER_CONFIG), _sigint_ignored():
+            cluster = LocalCluster(
+                n_workers=workers or default_workers(),
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=":8787" if dashboard else "127.0.0.1:0",
+                scheduler_kwargs={"dashboard": dashboard},
+                local_directory=scratch,
+                silence_logs=logging.ERROR,
+            )
+        with cluster, Client(cluster) as client:
+            yield client
 
 
 @contextmanager
@@ -435,7 +483,8 @@ def _run_processes(job: _Job, todo: list[Pair], workers, stats: BatchStats) -> I
     with _single_thread_env():
         pool = ProcessPoolExecutor(workers or default_workers(), mp_context=context, initializer=pin_threads)
     with pool:
-        pool.submit(pin_threads).result()  # start the workers before the clock, as for Dask
+        with _sigint_ignored():  # the workers leave Ctrl-C to the driver
+            pool.submit(pin_threads).result()  # start the workers before the clock, as for Dask
         started, cpu_started = time.perf_counter(), time.process_time()
         names = unique_images(todo)
         futures = [pool.submit(detect_task, *job.detect_args(name)) for name in names]

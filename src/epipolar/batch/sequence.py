@@ -26,6 +26,7 @@ from epipolar.batch.runner import BatchStats, dask_client, run_batch
 from epipolar.camera import Camera
 from epipolar.config import AnalyzeOptions
 from epipolar.errors import InputError
+from epipolar.io import atomic
 from epipolar.io.image_formats import SUFFIX_FORMAT
 
 VIDEO_SUFFIXES = {".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v", ".mpg", ".mpeg", ".wmv"}
@@ -76,14 +77,16 @@ def _extract_video(video: Path, folder: Path) -> tuple[Path, list[str]]:
             if not ok:
                 break
             name = f"frame_{len(names):06d}.png"
-            if not cv2.imwrite(str(folder / name), frame):
-                raise InputError(f"--work: cannot write frames into {folder}")
+            encoded, data = cv2.imencode(".png", frame)
+            if not encoded:
+                raise InputError(f"FRAMES: cannot encode frame {len(names)} of {video} as PNG")
+            atomic.write_bytes(folder / name, data.tobytes(), "--work")
             names.append(name)
     finally:
         capture.release()
     if not names:
         raise InputError(f"FRAMES: no frame could be decoded from {video}")
-    done.write_text(f"{len(names)}\n")
+    atomic.write_text(done, f"{len(names)}\n", "--work")
     return folder, names
 
 

@@ -189,10 +189,9 @@ def write_json(payload: dict, destination: str) -> None:
         sys.stdout.write(text + "\n")
         sys.stdout.flush()
         return
-    try:
-        Path(destination).write_text(text + "\n", encoding="utf-8")
-    except OSError as exc:
-        raise InputError(f"--json: cannot write {destination}: {exc.strerror or exc}") from None
+    from epipolar.io import atomic
+
+    atomic.write_text(destination, text + "\n", "--json")
 
 
 # Camera options shared by every command that takes a pair of images.

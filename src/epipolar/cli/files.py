@@ -14,6 +14,7 @@ import cv2
 import numpy as np
 
 from epipolar.errors import InputError
+from epipolar.io import atomic
 
 
 def check_output_folder(directory: Path, flag: str = "--output") -> None:
@@ -34,29 +35,32 @@ def staged_output(directory: Path, flag: str = "--output"):
     directory = Path(directory)
     check_output_folder(directory, flag)
     parent = directory.parent if str(directory.parent) else Path(".")
-    staging = Path(tempfile.mkdtemp(prefix=f".{directory.name}.partial-", dir=parent))
+    try:
+        staging = Path(tempfile.mkdtemp(prefix=f".{directory.name}.partial-", dir=parent))
+    except OSError as exc:
+        raise atomic.output_error(flag, directory, exc) from None
     try:
         yield staging
-    except BaseException:
+        directory.mkdir(exist_ok=True)
+        for item in staging.iterdir():  # each rename is atomic: a file is the old one or the new one
+            os.replace(item, directory / item.name)
+    except OSError as exc:
+        raise atomic.output_error(flag, directory, exc) from None
+    finally:
         shutil.rmtree(staging, ignore_errors=True)
-        raise
-    directory.mkdir(exist_ok=True)
-    for item in staging.iterdir():
-        os.replace(item, directory / item.name)
-    staging.rmdir()
 
 
 def write_image(path: Path, image: np.ndarray) -> None:
-    """``cv2.imwrite`` that raises instead of returning False."""
-    if not cv2.imwrite(str(path), image):
-        raise InputError(f"cannot write {path}")
+    """Encode ``image`` by the suffix of ``path`` and write it atomically (``io.atomic``)."""
+    ok, data = cv2.imencode(Path(path).suffix, image)
+    if not ok:
+        raise InputError(f"--output: cannot encode {Path(path).name} as {Path(path).suffix}")
+    atomic.write_bytes(path, data.tobytes())
 
 
 def write_json_file(path: Path, payload: dict) -> None:
     """JSON with NumPy arrays and scalars as lists and numbers; NaN refused (use None)."""
-    path.write_text(
-        json.dumps(payload, indent=2, allow_nan=False, default=_jsonable) + "\n", encoding="utf-8"
-    )
+    atomic.write_text(path, json.dumps(payload, indent=2, allow_nan=False, default=_jsonable) + "\n")
 
 
 def _jsonable(value):

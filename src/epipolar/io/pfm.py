@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from epipolar.errors import ImageError, InputError
+from epipolar.io import atomic
 
 _HEADER = re.compile(rb"\A(P[Ff])\s+(\d+)\s+(\d+)\s+([-+0-9.eE]+)\s")
 
@@ -73,6 +74,4 @@ def write_pfm(path: str | os.PathLike[str], image: np.ndarray) -> Path:
     kind = "PF" if array.ndim == 3 else "Pf"
     header = f"{kind}\n{width} {height}\n-1.0\n".encode("ascii")
     body = np.ascontiguousarray(array[::-1], dtype="<f4").tobytes()
-    p = Path(path)
-    p.write_bytes(header + body)
-    return p
+    return atomic.write_bytes(path, header + body)

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from epipolar.errors import InputError
+from epipolar.io import atomic
 
 
 def write_ply(path: str | os.PathLike[str], points: np.ndarray, colors: np.ndarray | None = None) -> Path:
@@ -35,9 +36,7 @@ def write_ply(path: str | os.PathLike[str], points: np.ndarray, colors: np.ndarr
     if colors is not None:
         for i, name in enumerate(("red", "green", "blue")):
             vertices[name] = rgb[:, i]
-    p = Path(path)
-    p.write_bytes(("\n".join(header) + "\n").encode("ascii") + vertices.tobytes())
-    return p
+    return atomic.write_bytes(path, ("\n".join(header) + "\n").encode("ascii") + vertices.tobytes())
 
 
 def read_ply(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray | None]:

@@ -15,6 +15,7 @@ from markupsafe import Markup
 
 from epipolar import __version__
 from epipolar.errors import InputError
+from epipolar.io import atomic
 from epipolar.io.images import load_image
 from epipolar.results import TwoViewResult, jsonify
 from epipolar.viz import draw_disparity, draw_rectified_pair, result_figures
@@ -77,11 +78,7 @@ def write_figures(folder: str | Path, figures: dict[str, np.ndarray]) -> list[Pa
         ok, data = cv2.imencode(".png", image)
         if not ok:
             raise InputError(f"--figures: could not encode {name}")
-        try:
-            path.write_bytes(data.tobytes())
-        except OSError as exc:
-            raise InputError(f"--figures: cannot write {path}: {exc.strerror or exc}") from None
-        paths.append(path)
+        paths.append(atomic.write_bytes(path, data.tobytes(), "--figures"))
     return paths
 
 
@@ -295,11 +292,7 @@ def write_report(path: str | Path, result: TwoViewResult, image1: Any, image2: A
     """Write :func:`build_report` to ``path`` (UTF-8); returns the path."""
     path = Path(path)
     html = build_report(result, image1, image2, **kwargs)
-    try:
-        path.write_text(html, encoding="utf-8")
-    except OSError as exc:
-        raise InputError(f"--report: cannot write {path}: {exc.strerror or exc}") from None
-    return path
+    return atomic.write_text(path, html, "--report")
 
 
 def write_stereo_report(

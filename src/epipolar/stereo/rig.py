@@ -26,6 +26,7 @@ import yaml
 from epipolar.camera import Camera
 from epipolar.errors import CalibrationError
 from epipolar.geometry import skew
+from epipolar.io import atomic
 
 
 @dataclass(frozen=True, eq=False)
@@ -136,8 +137,7 @@ def save_rig(rig: StereoRig, path: str | os.PathLike[str]) -> Path:
     per_view = rig.info.get("per_view_rms")
     if per_view:  # (views, 2) left / right RMS px, in the order of the kept views
         storage.write("per_view_errors", np.array(list(per_view.values()), dtype=np.float64).reshape(-1, 2))
-    p.write_text(storage.releaseAndGetString(), encoding="utf-8")
-    return p
+    return atomic.write_text(p, storage.releaseAndGetString())
 
 
 def load_rig(path: str | os.PathLike[str]) -> StereoRig:
@@ -189,6 +189,4 @@ def ros_camera_info(
 
 def write_ros_camera_info(document: dict, path: str | os.PathLike[str]) -> Path:
     """Write a document of :func:`ros_camera_info` as YAML. Returns the path."""
-    p = Path(path)
-    p.write_text(yaml.safe_dump(document, sort_keys=False), encoding="utf-8")
-    return p
+    return atomic.write_text(path, yaml.safe_dump(document, sort_keys=False))
