@@ -60,7 +60,8 @@ def test_csv_pairs_with_header_and_comments(tmp_path):
         ("a.png b.png c.png\n", False, 1),
         ("image1,image2\na.png,b.png\na.png,b.png,c.png\n", True, 3),
         ("a.png,\n", True, 1),
-        ("a.png,my image.png\n", True, 1),
+        ("a.png,../b.png\n", True, 1),
+        ("/etc/a.png b.png\n", False, 1),
     ],
 )
 def test_bad_pair_lines_name_the_line(text, csv_format, line):

@@ -401,7 +401,8 @@ def test_zero_byte_text_directory_missing(tmp_path):
     assert "empty (0 bytes)" in _image_error(tmp_path / "empty.png")
     (tmp_path / "notes.png").write_text("hello, this is not an image\n")
     message = _image_error(tmp_path / "notes.png")
-    assert "is named .png but its content is not PNG" in message and "b'hello, t'" in message
+    assert "is named .png but its content is not PNG" in message and "content is text" in message
+    assert "hello" not in message  # the content of a file that may be anybody's is never quoted
     assert "directory" in _image_error(tmp_path)
     assert "file not found" in _image_error(tmp_path / "nope.png")
     (tmp_path / "header.png").write_bytes(b"\x89PNG\r\n\x1a\n" + b"\x00" * 40)

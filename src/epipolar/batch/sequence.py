@@ -126,6 +126,7 @@ def select_initial_pairs(
     every: int = 1,
     workers: int | None = None,
     scheduler: str | None = None,
+    dashboard: bool = False,
     on_start=None,
     on_row=None,
 ) -> tuple[list[dict[str, Any]], list[str], BatchStats]:
@@ -137,6 +138,7 @@ def select_initial_pairs(
         work: folder for the results (``pairs.jsonl``), the feature cache and extracted video frames.
         max_gap: try at most this many frames after each reference.
         min_angle_deg: required median triangulation angle of the pair's points, degrees.
+        dashboard: serve the embedded Dask cluster's dashboard (port 8787).
 
     Returns:
         (chosen pairs in reference order, references without a pair, stats of the runs summed).
@@ -154,7 +156,7 @@ def select_initial_pairs(
     chosen: dict[int, dict[str, Any]] = {}
     total = BatchStats()
     open_refs = list(range(len(names) - 1))
-    with dask_client(workers, scheduler) as client:
+    with dask_client(workers, scheduler, dashboard=dashboard) as client:
         for gap in range(1, max_gap + 1):
             refs = [i for i in open_refs if i + gap < len(names)]
             if not refs:

@@ -30,8 +30,13 @@ def pin_threads() -> None:
     OpenCV's pool is set here; BLAS pools read SINGLE_THREAD_ENV at import, so the driver sets it
     before starting workers (Dask's nanny also sets it by default).
     """
+    import warnings
+
     import cv2
 
+    from epipolar.io.images import ImageNote
+
+    warnings.simplefilter("ignore", ImageNote)  # a worker's stderr is the user's terminal: no notes
     for name, value in SINGLE_THREAD_ENV.items():
         os.environ.setdefault(name, value)
     if cv2.getNumThreads() != 1:

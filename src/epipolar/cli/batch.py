@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import signal
+from contextlib import contextmanager
 from enum import Enum
 from pathlib import Path
 from typing import Annotated, Any
@@ -73,6 +75,51 @@ SchedulerOption = Annotated[
     str | None, typer.Option(help="Run on an existing Dask cluster, e.g. tcp://HOST:8786.")
 ]
 QuietOption = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar and no summary.")]
+DashboardOption = Annotated[
+    bool, typer.Option("--dashboard", help="Serve the Dask dashboard of the embedded cluster (port 8787).")
+]
+
+#: Exit code after Ctrl-C (128 + SIGINT, the shell's convention): the rows so far are saved.
+EXIT_INTERRUPTED = 130
+
+
+@contextmanager
+def _resumable(results: Path):
+    """Ctrl-C becomes one line saying how many rows are saved, and exit code 130."""
+    from epipolar.batch.runner import BatchInterrupted
+
+    try:
+        yield
+    except KeyboardInterrupt as exc:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not add a traceback
+        saved = exc.rows_saved if isinstance(exc, BatchInterrupted) else _rows_in(results)
+        stderr.print(
+            f"interrupted: {saved} rows saved in {results}; rerun the same command to resume",
+            highlight=False,
+            soft_wrap=True,
+        )
+        raise typer.Exit(EXIT_INTERRUPTED) from None
+
+
+def _rows_in(results: Path) -> int:
+    try:
+        with open(results, "rb") as handle:
+            return sum(1 for line in handle if line.endswith(b"\n") and line.strip())
+    except OSError:
+        return 0
+
+
+@contextmanager
+def _cluster(dashboard: bool, workers: int | None, scheduler: str | None):
+    """The Dask client to run on: None (the runner starts its own) unless the dashboard is asked for."""
+    if not dashboard or scheduler is not None:
+        yield None
+        return
+    from epipolar.batch.runner import dask_client
+
+    with dask_client(workers, None, dashboard=True) as client:
+        stderr.print(f"Dask dashboard: {client.dashboard_link}", highlight=False)
+        yield client
 
 
 class _RateColumn(ProgressColumn):
@@ -196,12 +243,17 @@ def batch(
     preset: PresetOption = None,
     seed: SeedOption = None,
     max_pixels: MaxPixelsOption = 100_000_000,
+    allow_outside: Annotated[
+        bool, typer.Option("--allow-outside", help="Allow image names outside --images ('../', absolute).")
+    ] = False,
+    dashboard: DashboardOption = False,
     quiet: QuietOption = False,
 ) -> None:
     """Analyze every pair of a list on a Dask cluster; resumable, one JSON line per pair.
 
     Exit code 0: every pair has a row and none trips --fail-on (default: an error row);
-    1: some row does (--fail-on weak is analyze's gate); 2: bad input.
+    1: some row does (--fail-on weak is analyze's gate); 2: bad input, or a results file that cannot
+    be written (the rows so far are kept); 130: interrupted (Ctrl-C), rerun to resume.
     """
     from epipolar.batch import CameraSet, export_parquet, iter_rows, load_camera_map, read_pairs, run_batch
     from epipolar.batch.results import light_row, summarize
@@ -210,7 +262,9 @@ def batch(
     check_writable(None if parquet is None else str(parquet), "--parquet")
     if cameras is not None and (camera is not None or K is not None):
         raise InputError("--cameras, --camera / --K: give a camera map or one camera, not both")
-    pair_list = read_pairs(pairs)
+    pair_list = read_pairs(pairs, allow_outside=allow_outside)
+    if pair_list.merged and not quiet:
+        stderr.print(f"{pairs}: merged {pair_list.merged} repeated pair line(s)", highlight=False)
     if cameras is not None:
         camera_set = load_camera_map(cameras)
     else:
@@ -227,20 +281,22 @@ def batch(
         backend=backend,
         seed=seed,
     )
-    with _Reporter(quiet, "pairs") as reporter:
-        stats = run_batch(
-            pair_list,
-            images,
-            output,
-            cameras=camera_set,
-            options=options,
-            cache_root=cache,
-            workers=workers,
-            scheduler=scheduler,
-            retry_errors=retry_errors,
-            on_start=reporter.start,
-            on_row=reporter.row,
-        )
+    with _resumable(output), _cluster(dashboard, workers, scheduler) as client:
+        with _Reporter(quiet, "pairs") as reporter:
+            stats = run_batch(
+                pair_list,
+                images,
+                output,
+                cameras=camera_set,
+                options=options,
+                cache_root=cache,
+                workers=workers,
+                scheduler=scheduler,
+                retry_errors=retry_errors,
+                client=client,
+                on_start=reporter.start,
+                on_row=reporter.row,
+            )
     wanted = {pair.key for pair in pair_list}
     rows = [light_row(row) for row in iter_rows(output) if row["pair"] in wanted]
     if parquet is not None:
@@ -280,12 +336,13 @@ def sequence(
     preset: PresetOption = None,
     seed: SeedOption = None,
     max_pixels: MaxPixelsOption = 100_000_000,
+    dashboard: DashboardOption = False,
     quiet: QuietOption = False,
 ) -> None:
     """Pick VO / SLAM initialization pairs: for each reference frame, the first later frame whose
     geometry is reliable, neither planar nor panoramic, with enough parallax.
 
-    Exit code 0: at least one pair found; 1: none; 2: bad input.
+    Exit code 0: at least one pair found; 1: none; 2: bad input; 130: interrupted (Ctrl-C).
     """
     from epipolar.batch.sequence import select_initial_pairs
 
@@ -303,7 +360,7 @@ def sequence(
         backend=backend,
         seed=seed,
     )
-    with _Reporter(quiet or json_out == "-", "pairs") as reporter:
+    with _resumable(work / "pairs.jsonl"), _Reporter(quiet or json_out == "-", "pairs") as reporter:
         chosen, without, stats = select_initial_pairs(
             frames,
             cam,
@@ -314,6 +371,7 @@ def sequence(
             every=every,
             workers=workers,
             scheduler=scheduler,
+            dashboard=dashboard,
             on_start=reporter.start,
             on_row=reporter.row,
         )

@@ -8,10 +8,12 @@ and is registered by importing that module in ``epipolar/cli/__init__.py``.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import json
 import os
 import sys
+import warnings
 from enum import Enum
 from pathlib import Path
 from typing import Annotated, Any
@@ -84,7 +86,7 @@ def guarded(command):
         from epipolar.io.images import DEFAULT_MAX_PIXELS, pixel_limit
 
         try:
-            with pixel_limit(kwargs.get("max_pixels") or DEFAULT_MAX_PIXELS):
+            with pixel_limit(kwargs.get("max_pixels") or DEFAULT_MAX_PIXELS), _notes_as_lines():
                 return command(*args, **kwargs)
         except (typer.Exit, typer.Abort, SystemExit):
             raise
@@ -104,6 +106,25 @@ def guarded(command):
             raise typer.Exit(EXIT_INPUT) from None
 
     return wrapper
+
+
+@contextlib.contextmanager
+def _notes_as_lines():
+    """Show each ``ImageNote`` (e.g. which TIFF page is used) once, as a "note:" line on stderr."""
+    from epipolar.io.images import ImageNote
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("default", ImageNote)
+        previous = warnings.showwarning
+
+        def show(message, category, filename, lineno, file=None, line=None):
+            if issubclass(category, ImageNote):
+                stderr.print(f"note: {message}", highlight=False, soft_wrap=True)
+            else:
+                previous(message, category, filename, lineno, file, line)
+
+        warnings.showwarning = show
+        yield
 
 
 def _print_version(value: bool) -> None:

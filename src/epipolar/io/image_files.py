@@ -86,11 +86,16 @@ def _format_of(head: bytes, p: Path, name: str) -> str:
     fmt = sniff(head)
     if fmt is None:
         expected = SUFFIX_FORMAT.get(p.suffix.lower())
-        said = (
-            f"is named {p.suffix} but its content is not {expected}" if expected else "has an unknown format"
-        )
-        raise ImageError(f"{name}: {p} {said} (starts with {head[:8]!r}); supported: {SUPPORTED}")
+        said = f"is named {p.suffix} but its content is not {expected}" if expected else "is no image"
+        # Say what the content looks like without quoting it: the file may be anybody's.
+        looks = "text" if _looks_like_text(head[:512]) else "binary data of no known image format"
+        raise ImageError(f"{name}: {p} {said} (its content is {looks}); supported: {SUPPORTED}")
     return fmt
+
+
+def _looks_like_text(sample: bytes) -> bool:
+    """No control bytes but tab, line breaks and form feed (UTF-8 and Latin-1 text pass)."""
+    return not any(byte < 9 or 13 < byte < 32 or byte == 127 for byte in sample)
 
 
 def _check_file_size(size: int, p: Path, name: str, max_pixels: int) -> None:
