@@ -35,6 +35,7 @@ from epipolar.io.image_formats import (
     pnm_header,
     sniff,
     tiff_pages,
+    tiff_pixels,
     truncation,
 )
 
@@ -124,6 +125,8 @@ def decode_file(p: Path, name: str, max_pixels: int) -> np.ndarray:
     header = pnm_header(data) if fmt == "PNM" else None
     if header is not None and header.kind != 7:
         decoded = _decode_with_pillow(data, p, name, fmt, max_pixels)
+    elif fmt == "TIFF":
+        decoded = _decode_tiff(data, p, name)
     else:
         decoded = _decode_with_opencv(data, p, name, fmt)
         if header is not None:
@@ -134,6 +137,18 @@ def decode_file(p: Path, name: str, max_pixels: int) -> np.ndarray:
             f"over the limit max_pixels={max_pixels}"
         )
     return decoded
+
+
+def _decode_tiff(data: bytes, p: Path, name: str) -> np.ndarray:
+    """OpenCV (libtiff: every codec), else tifffile, which reads some valid layouts libtiff's RGBA
+    path refuses (tiles tifffile writes); the file was checked to be complete before."""
+    try:
+        return _decode_with_opencv(data, p, name, "TIFF")
+    except ImageError:
+        pixels = tiff_pixels(data)
+        if pixels is None or pixels.ndim not in (2, 3):
+            raise
+        return pixels
 
 
 def _decode_with_opencv(data: bytes, p: Path, name: str, fmt: str) -> np.ndarray:

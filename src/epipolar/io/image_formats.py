@@ -6,11 +6,14 @@ Nothing here decodes pixels; ``io.images`` does, with OpenCV (and Pillow for PGM
 
 from __future__ import annotations
 
+import contextlib
 import io
 import logging
 import re
 import struct
 from dataclasses import dataclass
+
+import numpy as np
 
 SUFFIX_FORMAT = {
     ".png": "PNG",
@@ -34,8 +37,11 @@ SUFFIX_FORMAT = {
     ".j2k": "JPEG 2000",
     ".j2c": "JPEG 2000",
     ".avif": "AVIF",
+    ".pfm": "PFM",
+    ".hdr": "Radiance HDR",
+    ".pic": "Radiance HDR",
 }
-SUPPORTED = "PNG, JPEG, TIFF, BMP, WebP, PNM/PAM, GIF, JPEG 2000, AVIF, Sun raster"
+SUPPORTED = "PNG, JPEG, TIFF, BMP, WebP, PNM/PAM, PFM, GIF, JPEG 2000, AVIF, Sun raster, Radiance HDR"
 
 #: Decoder messages that mean the pixels are wrong (libjpeg's JWRN_* texts, libpng / libtiff /
 #: OpenJPEG read errors). Any other message (an unknown TIFF tag, an ICC profile libpng dislikes,
@@ -71,6 +77,10 @@ def sniff(data: bytes) -> str | None:
         return "GIF"
     if re.match(rb"P[1-7]\s", data[:3]):
         return "PNM"
+    if re.match(rb"P[Ff]\s", data[:3]):
+        return "PFM"
+    if data.startswith((b"#?RADIANCE", b"#?RGBE")):
+        return "Radiance HDR"
     if data.startswith(b"\x59\xa6\x6a\x95"):
         return "Sun raster"
     if data.startswith(b"\x00\x00\x00\x0cjP  \r\n\x87\n") or data.startswith(b"\xff\x4f\xff\x51"):
@@ -118,6 +128,13 @@ def header_size(fmt: str, data: bytes) -> tuple[int, int] | None:
     if fmt == "PNM":
         header = pnm_header(data)
         return None if header is None else (header.width, header.height)
+    if fmt == "PFM":  # "Pf" / "PF", then width and height as text
+        tokens = data[2:256].split()
+        ok = len(tokens) >= 2 and tokens[0].isdigit() and tokens[1].isdigit()
+        return (int(tokens[0]), int(tokens[1])) if ok else None
+    if fmt == "Radiance HDR":  # the resolution line after the header: "-Y height +X width"
+        found = re.search(rb"\n[-+]Y (\d+) [-+]X (\d+)\n", data[:65536])
+        return (int(found.group(2)), int(found.group(1))) if found else None
     if fmt == "Sun raster":
         return _pair(_u(data, 4, 4, ">"), _u(data, 8, 4, ">"))
     if fmt == "JPEG 2000":
@@ -182,6 +199,8 @@ def truncation(fmt: str, data: bytes) -> str | None:
     """
     if fmt == "PNG":
         return _png_truncation(data)
+    if fmt == "TIFF":
+        return _tiff_truncation(data)
     if fmt == "JPEG":
         frame = _jpeg_frame(data)
         if frame is None or frame[1] >= len(data):
@@ -243,16 +262,58 @@ def pnm_header(data: bytes) -> PnmHeader | None:
 THUMBNAIL_RATIO = 4
 
 
-def tiff_pages(data: bytes, limit: int = 256) -> list[tuple[int, int]] | None:
-    """(width, height) of the first ``limit`` pages (top-level IFDs) of a TIFF, via tifffile; None
-    when tifffile cannot parse the header."""
+@contextlib.contextmanager
+def _tifffile(data: bytes):
+    """``tifffile.TiffFile`` on the bytes, its log warnings silenced (we report our own way)."""
     import tifffile
 
     log = logging.getLogger("tifffile")
     level = log.level
-    log.setLevel(logging.CRITICAL)  # tifffile logs malformed tags as warnings: we report our own way
+    log.setLevel(logging.CRITICAL)
     try:
         with tifffile.TiffFile(io.BytesIO(data)) as tif:
+            yield tif
+    finally:
+        log.setLevel(level)
+
+
+def _tiff_truncation(data: bytes) -> str | None:
+    """A first page whose strips or tiles reach past the end of the file is cut short."""
+    try:
+        with _tifffile(data) as tif:
+            page = tif.pages.first
+            ends = [o + c for o, c in zip(page.dataoffsets, page.databytecounts, strict=False) if c]
+    except Exception:  # tifffile raises many types on malformed files; the decoder will say more
+        return None
+    if ends and max(ends) > len(data):
+        return f"the image data of page 0 ends at byte {max(ends)}, after the end of the file"
+    return None
+
+
+def tiff_pixels(data: bytes) -> np.ndarray | None:
+    """Page 0 of a grey or RGB TIFF decoded by tifffile, as grey or BGR(A); None when tifffile
+    cannot (another photometric, a codec that needs imagecodecs, a malformed file)."""
+    try:
+        with _tifffile(data) as tif:
+            page = tif.pages.first
+            if int(page.photometric) not in (1, 2):  # MINISBLACK, RGB
+                return None
+            pixels = page.asarray()
+            axes = page.axes
+    except Exception:
+        return None
+    if axes.startswith("S"):  # planar configuration "separate": samples first
+        pixels = np.moveaxis(pixels, 0, -1)
+    if pixels.ndim == 3 and pixels.shape[2] in (3, 4):
+        pixels = pixels[:, :, [2, 1, 0, 3][: pixels.shape[2]]]
+    return np.ascontiguousarray(pixels)
+
+
+def tiff_pages(data: bytes, limit: int = 256) -> list[tuple[int, int]] | None:
+    """(width, height) of the first ``limit`` pages (top-level IFDs) of a TIFF, via tifffile; None
+    when tifffile cannot parse the header."""
+    try:
+        with _tifffile(data) as tif:
             sizes = []
             for index, page in enumerate(tif.pages):
                 if index >= limit:
@@ -261,5 +322,3 @@ def tiff_pages(data: bytes, limit: int = 256) -> list[tuple[int, int]] | None:
             return sizes or None
     except Exception:  # tifffile raises many types on malformed files; any of them means "malformed"
         return None
-    finally:
-        log.setLevel(level)
