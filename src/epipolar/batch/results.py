@@ -113,6 +113,12 @@ class ResultsLog:
         self._handle = replaced
         self.status = {k: v for k, v in self.status.items() if v != "error"}
 
+    def count_rows(self) -> int:
+        """Complete rows in the file now, read from the file itself (after an interrupt that may have
+        landed between a row's write and its bookkeeping, the file is the truth)."""
+        with open(self.path, "rb") as handle:
+            return sum(1 for line in handle if line.endswith(b"\n") and line.strip())
+
     def done(self, key: str) -> bool:
         return key in self.status
 

@@ -195,7 +195,7 @@ def run_batch(
             # A second Ctrl-C while the workers shut down would tear the cleanup apart with tracebacks.
             with _sigint_ignored():
                 events.close()
-            raise BatchInterrupted(len(log.status), log.path) from None
+            raise BatchInterrupted(log.count_rows(), log.path) from None
         finally:
             events.close()
     return stats
@@ -375,7 +375,8 @@ def dask_client(workers: int | None = None, scheduler: str | None = None, dashbo
             yield client
         return
     with tempfile.TemporaryDirectory(prefix="epipolar-dask-") as scratch:
-        with _single_thread_env(), dask.config.set(CLUSTER_CONFIG), _sigint_ignored():
+        config = {**CLUSTER_CONFIG, "temporary-directory": scratch}  # the scheduler's scratch too
+        with _single_thread_env(), dask.config.set(config), _sigint_ignored():
             cluster = LocalCluster(
                 n_workers=workers or default_workers(),
                 threads_per_worker=1,

@@ -16,6 +16,7 @@ import traceback
 from typing import Any
 
 from epipolar.batch.cache import FeatureCache, FeatureSettings
+from epipolar.batch.pairs import Pair
 from epipolar.camera import Camera
 from epipolar.config import AnalyzeOptions
 from epipolar.io.images import DEFAULT_MAX_PIXELS, pixel_limit
@@ -89,7 +90,7 @@ def detect_task(
 
 def error_row(name1: str, name2: str, error: dict[str, str], seconds: float = 0.0) -> dict[str, Any]:
     return {
-        "pair": f"{name1} {name2}",
+        "pair": Pair(name1, name2).key,
         "image1": name1,
         "image2": name2,
         "status": "error",
@@ -152,7 +153,12 @@ def pair_task(
             result = analyze(
                 path1, path2, camera1, None if shared else camera2, matches=found, options=options
             )
-        row: dict[str, Any] = {"pair": f"{name1} {name2}", "image1": name1, "image2": name2, "status": "ok"}
+        row: dict[str, Any] = {
+            "pair": Pair(name1, name2).key,
+            "image1": name1,
+            "image2": name2,
+            "status": "ok",
+        }
         row.update(result.to_dict())
         row["timings"] = dict(
             row["timings"], features=loaded - tic, matching=matched - loaded, total=time.perf_counter() - tic

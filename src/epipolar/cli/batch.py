@@ -264,7 +264,9 @@ def batch(
         raise InputError("--cameras, --camera / --K: give a camera map or one camera, not both")
     pair_list = read_pairs(pairs, allow_outside=allow_outside)
     if pair_list.merged and not quiet:
-        stderr.print(f"{pairs}: merged {pair_list.merged} repeated pair line(s)", highlight=False)
+        stderr.print(
+            f"{pairs}: merged {pair_list.merged} repeated pair line(s)", highlight=False, soft_wrap=True
+        )
     if cameras is not None:
         camera_set = load_camera_map(cameras)
     else:
