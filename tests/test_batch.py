@@ -224,7 +224,12 @@ def client():
 
     with (
         LocalCluster(
-            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=40
+            n_workers=2,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address="127.0.0.1:0",  # a free port: a busy 8787 would warn
+            scheduler_kwargs={"dashboard": False},
+            silence_logs=40,
         ) as cluster,
         Client(cluster) as dask_client,
     ):

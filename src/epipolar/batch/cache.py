@@ -22,7 +22,8 @@ import numpy as np
 
 from epipolar.config import AnalyzeOptions
 from epipolar.features import Features, detect
-from epipolar.io.images import image_size, load_image
+from epipolar.io.image_files import check_image_file
+from epipolar.io.images import current_pixel_limit, image_size, load_image
 
 #: Bump when the stored layout or the detection code changes in a way that alters features.
 CACHE_VERSION = 1
@@ -107,6 +108,8 @@ class FeatureCache:
 
         ``computed`` is True when this call ran the detector (a cache miss).
         """
+        # Before hashing: a FIFO would block the read forever, a multi-GB non-image is not hashed.
+        check_image_file(Path(path), "image", current_pixel_limit())
         try:
             digest = file_digest(path)
         except OSError:

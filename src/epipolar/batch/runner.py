@@ -21,6 +21,7 @@ import tempfile
 import threading
 import time
 import uuid
+import warnings
 from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from contextlib import contextmanager
@@ -376,7 +377,9 @@ def dask_client(workers: int | None = None, scheduler: str | None = None, dashbo
         return
     with tempfile.TemporaryDirectory(prefix="epipolar-dask-") as scratch:
         config = {**CLUSTER_CONFIG, "temporary-directory": scratch}  # the scheduler's scratch too
-        with _single_thread_env(), dask.config.set(config), _sigint_ignored():
+        with _single_thread_env(), dask.config.set(config), _sigint_ignored(), warnings.catch_warnings():
+            # Asked for, the dashboard moves to a free port when 8787 is taken; the link says where.
+            warnings.filterwarnings("ignore", message="Port 8787 is already in use")
             cluster = LocalCluster(
                 n_workers=workers or default_workers(),
                 threads_per_worker=1,

@@ -115,10 +115,13 @@ def _cluster(dashboard: bool, workers: int | None, scheduler: str | None):
     if not dashboard or scheduler is not None:
         yield None
         return
+    import importlib.util
+
     from epipolar.batch.runner import dask_client
 
     with dask_client(workers, None, dashboard=True) as client:
-        stderr.print(f"Dask dashboard: {client.dashboard_link}", highlight=False)
+        missing = "" if importlib.util.find_spec("bokeh") else " (its pages need bokeh: pip install bokeh)"
+        stderr.print(f"Dask dashboard: {client.dashboard_link}{missing}", highlight=False, soft_wrap=True)
         yield client
 
 

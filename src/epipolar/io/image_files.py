@@ -12,6 +12,7 @@ PGM would come out nearly black). PAM files are decoded by OpenCV and scaled and
 
 from __future__ import annotations
 
+import contextlib
 import io
 import os
 import re
@@ -53,8 +54,9 @@ class ImageNote(UserWarning):
     """Something a user should know about how a valid file was read (which TIFF page was used)."""
 
 
-def read_image_file(p: Path, name: str, max_pixels: int) -> tuple[bytes, str, tuple[int, int]]:
-    """The file's bytes, its format and its (width, height) from the header; ImageError otherwise."""
+def check_regular_file(p: Path, name: str) -> os.stat_result:
+    """``os.stat`` of an image path; ImageError for a missing file, a folder, a FIFO or a device
+    (opening a FIFO blocks until someone writes to it; a device never ends)."""
     try:
         info = os.stat(p)
     except FileNotFoundError:
@@ -66,21 +68,45 @@ def read_image_file(p: Path, name: str, max_pixels: int) -> tuple[bytes, str, tu
     if not stat.S_ISREG(info.st_mode):
         kind = "a FIFO (named pipe)" if stat.S_ISFIFO(info.st_mode) else "a device or socket"
         raise ImageError(f"{name}: expected a regular image file, got {kind}: {p}")
-    if info.st_size == 0:
-        raise ImageError(f"{name}: file is empty (0 bytes): {p}")
-    try:
-        with open(p, "rb") as handle:
-            head = handle.read(_HEAD_BYTES)
-            fmt = _format_of(head, p, name)
-            _check_file_size(info.st_size, p, name, max_pixels)
+    return info
+
+
+def check_image_file(p: Path, name: str, max_pixels: int) -> None:
+    """Refuse, without reading the file whole, what ``read_image_file`` would refuse from the path,
+    the first bytes and the size alone (a batch checks this before hashing the file)."""
+    with _checked_open(p, name, max_pixels):
+        pass
+
+
+def read_image_file(p: Path, name: str, max_pixels: int) -> tuple[bytes, str, tuple[int, int]]:
+    """The file's bytes, its format and its (width, height) from the header; ImageError otherwise."""
+    with _checked_open(p, name, max_pixels) as (handle, head, fmt):
+        try:
             data = head + handle.read()
-    except OSError as exc:
-        raise ImageError(f"{name}: cannot read {p}: {exc.strerror or exc}") from None
+        except OSError as exc:
+            raise ImageError(f"{name}: cannot read {p}: {exc.strerror or exc}") from None
     size = header_size(fmt, data)
     if size is None or size[0] <= 0 or size[1] <= 0:
         message = f"{name}: {p}: malformed {fmt} header (no valid image size); corrupt or truncated file?"
         raise ImageError(message)
     return data, fmt, size
+
+
+@contextlib.contextmanager
+def _checked_open(p: Path, name: str, max_pixels: int):
+    """Yield (open file after its first bytes, those bytes, format) of a plausible image file."""
+    info = check_regular_file(p, name)
+    if info.st_size == 0:
+        raise ImageError(f"{name}: file is empty (0 bytes): {p}")
+    try:
+        handle = open(p, "rb")  # noqa: SIM115 (closed below, after the caller's block)
+        head = handle.read(_HEAD_BYTES)
+    except OSError as exc:
+        raise ImageError(f"{name}: cannot read {p}: {exc.strerror or exc}") from None
+    with handle:
+        fmt = _format_of(head, p, name)
+        _check_file_size(info.st_size, p, name, max_pixels)
+        yield handle, head, fmt
 
 
 def _format_of(head: bytes, p: Path, name: str) -> str:
