@@ -14,14 +14,8 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
-import logging
-import os
-import signal
-import tempfile
-import threading
 import time
 import uuid
-import warnings
 from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from contextlib import contextmanager
@@ -31,10 +25,16 @@ from typing import Any
 
 from epipolar.batch.cache import FeatureSettings
 from epipolar.batch.cameras import CameraSet
+from epipolar.batch.cluster import (  # noqa: F401 (dask_client, default_workers: public here too)
+    check_scheduler_address,
+    dask_client,
+    default_workers,
+    sigint_ignored,
+    single_thread_env,
+)
 from epipolar.batch.pairs import Pair, unique_images
 from epipolar.batch.results import ResultsLog
 from epipolar.batch.tasks import (
-    SINGLE_THREAD_ENV,
     detect_task,
     error_record,
     error_row,
@@ -47,19 +47,6 @@ from epipolar.errors import InputError
 from epipolar.io.images import DEFAULT_MAX_PIXELS, current_pixel_limit
 
 EXECUTORS = ("dask", "processes")
-#: Dask configuration of the embedded cluster (scheduler in this process, workers started by nannies,
-#: which pass it on). Each item trims background work that competes with the tasks for the cores;
-#: together they halved the driver's CPU per pair (about 34 -> 20 ms on KITTI, 1 worker):
-CLUSTER_CONFIG = {
-    # The worker's statistical profiler samples the task thread's stack every 10 ms.
-    "distributed.worker.profile.enabled": False,
-    # Tasks are submitted a few per worker at a time (the window), so there is nothing to rebalance.
-    "distributed.scheduler.work-stealing": False,
-    # Resource sampling and memory monitoring: every 2 s / 1 s instead of 0.5 s / 0.1 s.
-    "distributed.admin.system-monitor.interval": "2s",
-    "distributed.worker.memory.monitor-interval": "1s",
-    "distributed.admin.tick.interval": "100ms",
-}
 
 
 @dataclass
@@ -103,14 +90,6 @@ class BatchStats:
         out = {k: v for k, v in self.__dict__.items()}
         out["pairs_per_second"] = self.pairs_per_second
         return out
-
-
-def default_workers() -> int:
-    """Cores this process may use (the affinity mask, not the machine's total)."""
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # not on Linux
-        return max(1, os.cpu_count() or 1)
 
 
 def run_batch(
@@ -157,7 +136,7 @@ def run_batch(
     if scheduler is not None and executor != "dask":
         raise InputError("scheduler: only the dask executor connects to a scheduler")
     if scheduler is not None:
-        _check_scheduler_address(scheduler)
+        check_scheduler_address(scheduler)
     options = options or AnalyzeOptions()
     cameras = cameras or CameraSet()
     root = Path(images_root).resolve()  # workers on other machines do not share our working folder
@@ -194,7 +173,7 @@ def run_batch(
             _record(events, log, stats, fingerprint, on_row)
         except KeyboardInterrupt:
             # A second Ctrl-C while the workers shut down would tear the cleanup apart with tracebacks.
-            with _sigint_ignored():
+            with sigint_ignored():
                 events.close()
             raise BatchInterrupted(log.count_rows(), log.path) from None
         finally:
@@ -230,20 +209,6 @@ class BatchInterrupted(KeyboardInterrupt):
         super().__init__(f"interrupted: {rows_saved} rows saved in {path}")
         self.rows_saved = rows_saved
         self.path = path
-
-
-@contextmanager
-def _sigint_ignored() -> Iterator[None]:
-    """SIGINT ignored for the block (at the OS level, so processes started inside inherit it: Dask's
-    workers then leave Ctrl-C to the driver instead of each printing a KeyboardInterrupt traceback)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
 
 
 @dataclass(frozen=True)
@@ -294,20 +259,6 @@ def _detection(name: str, future: Any) -> dict[str, Any]:
 _Event = tuple[dict[str, Any] | None, dict[str, Any] | None, list[dict[str, Any]]]
 
 
-@contextmanager
-def _single_thread_env() -> Iterator[None]:
-    """Workers started inside inherit one-thread BLAS / OpenMP settings (unless the user set them)."""
-    saved = {name: os.environ.get(name) for name in SINGLE_THREAD_ENV}
-    for name, value in SINGLE_THREAD_ENV.items():
-        os.environ.setdefault(name, value)
-    try:
-        yield
-    finally:
-        for name, value in saved.items():
-            if value is None:
-                os.environ.pop(name, None)
-
-
 def settings_fingerprint(options: AnalyzeOptions, cameras: CameraSet) -> str:
     """16 hex digits naming the analysis options and cameras a row was made with.
 
@@ -335,62 +286,6 @@ def _refuse_other_settings(log: ResultsLog, pairs: list[Pair], fingerprint: str,
             f"results file {path} already holds rows made with other options or cameras (pair {stale[0]!r}"
             f"{more}); resuming would mix them: use another --output, or delete it to start over"
         )
-
-
-def _check_scheduler_address(address: str) -> None:
-    """Refuse what is not a Dask address (``tcp://host:port``, ``host:port``) before anything runs."""
-    from distributed.comm import parse_address
-    from distributed.comm.addressing import parse_host_port
-
-    try:
-        protocol, location = parse_address(address)
-        if protocol not in ("tcp", "tls", "inproc", "ucx", "ws", "wss"):
-            raise ValueError(f"unknown protocol {protocol!r}")
-        if protocol != "inproc":
-            parse_host_port(location)
-    except (ValueError, TypeError) as exc:
-        raise InputError(
-            f"--scheduler: expected an address like tcp://HOST:8786, got {address!r} ({exc})"
-        ) from None
-
-
-@contextmanager
-def dask_client(workers: int | None = None, scheduler: str | None = None, dashboard: bool = False):
-    """A ``distributed.Client`` on ``scheduler``, or on an embedded LocalCluster of ``workers``
-    single-threaded processes (closed on exit).
-
-    The embedded cluster keeps its scratch files (worker locks, spilled data) in a temporary folder
-    removed on exit, not in a shared ``dask-scratch-space``; its HTTP server listens on a free port,
-    with the dashboard only when ``dashboard`` is asked for (on port 8787 if free), so that a busy
-    port 8787 never prints a warning.
-    """
-    import dask
-    from distributed import Client, LocalCluster
-
-    if scheduler is not None:
-        try:
-            client = Client(scheduler, timeout="20s")
-        except (OSError, TimeoutError, ValueError, TypeError) as exc:  # unreachable, or not an address
-            raise InputError(f"--scheduler: cannot connect to {scheduler}: {exc}") from None
-        with client:
-            yield client
-        return
-    with tempfile.TemporaryDirectory(prefix="epipolar-dask-") as scratch:
-        config = {**CLUSTER_CONFIG, "temporary-directory": scratch}  # the scheduler's scratch too
-        with _single_thread_env(), dask.config.set(config), _sigint_ignored(), warnings.catch_warnings():
-            # Asked for, the dashboard moves to a free port when 8787 is taken; the link says where.
-            warnings.filterwarnings("ignore", message="Port 8787 is already in use")
-            cluster = LocalCluster(
-                n_workers=workers or default_workers(),
-                threads_per_worker=1,
-                processes=True,
-                dashboard_address=":8787" if dashboard else "127.0.0.1:0",
-                scheduler_kwargs={"dashboard": dashboard},
-                local_directory=scratch,
-                silence_logs=logging.ERROR,
-            )
-        with cluster, Client(cluster) as client:
-            yield client
 
 
 @contextmanager
@@ -484,10 +379,10 @@ def _run_processes(job: _Job, todo: list[Pair], workers, stats: BatchStats) -> I
     import multiprocessing
 
     context = multiprocessing.get_context("spawn")  # fork would copy the driver's thread pools
-    with _single_thread_env():
+    with single_thread_env():
         pool = ProcessPoolExecutor(workers or default_workers(), mp_context=context, initializer=pin_threads)
     with pool:
-        with _sigint_ignored():  # the workers leave Ctrl-C to the driver
+        with sigint_ignored():  # the workers leave Ctrl-C to the driver
             pool.submit(pin_threads).result()  # start the workers before the clock, as for Dask
         started, cpu_started = time.perf_counter(), time.process_time()
         names = unique_images(todo)

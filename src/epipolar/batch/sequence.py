@@ -20,9 +20,10 @@ from pathlib import Path
 from typing import Any
 
 from epipolar.batch.cameras import CameraSet
+from epipolar.batch.cluster import dask_client
 from epipolar.batch.pairs import Pair
 from epipolar.batch.results import iter_rows
-from epipolar.batch.runner import BatchStats, dask_client, run_batch
+from epipolar.batch.runner import BatchStats, run_batch
 from epipolar.camera import Camera
 from epipolar.config import AnalyzeOptions
 from epipolar.errors import InputError

@@ -117,7 +117,7 @@ def _cluster(dashboard: bool, workers: int | None, scheduler: str | None):
         return
     import importlib.util
 
-    from epipolar.batch.runner import dask_client
+    from epipolar.batch.cluster import dask_client
 
     with dask_client(workers, None, dashboard=True) as client:
         missing = "" if importlib.util.find_spec("bokeh") else " (its pages need bokeh: pip install bokeh)"
