@@ -69,6 +69,33 @@ def test_bad_pair_lines_name_the_line(text, csv_format, line):
         parse_pairs(text, csv_format=csv_format, source="pairs.txt")
 
 
+@pytest.mark.parametrize(
+    "text",
+    [
+        "\ufeffimage1,image2\r\n./a b.png,c.png\r\na b.png,./c.png\r\n",  # Excel, comma, BOM
+        "Image 1;Image 2\na b.png;c.png\n./a b.png;sub/../c.png\n",  # semicolons (many locales)
+        'left\tright\na b.png\tc.png\n"a b.png"\t"c.png"\n',  # tabs, quoted names
+        "first,second\na b.png,c.png\na b.png,c.png\n",  # unknown header words above image names
+    ],
+)
+def test_spreadsheet_pair_lists_give_one_pair(text):
+    pairs = parse_pairs(text, csv_format=True)
+    assert pairs == [Pair("a b.png", "c.png")] and pairs.merged == 1
+    assert pairs[0].key == "a b.png\tc.png"  # a tab: names with spaces keep the key unambiguous
+
+
+def test_a_first_csv_row_of_images_is_a_pair():
+    assert parse_pairs("x.png,y.png\nz.png,w.png\n", csv_format=True)[0] == Pair("x.png", "y.png")
+    assert parse_pairs("./x.png y.png\nx.png  ./y.png\n").merged == 1
+
+
+def test_names_outside_the_folder_need_allow_outside():
+    for text in ("a.png ../b.png\n", "/data/a.png b.png\n", "a.png sub/../../b.png\n"):
+        with pytest.raises(InputError, match="outside the --images folder.*--allow-outside"):
+            parse_pairs(text)
+        assert len(parse_pairs(text, allow_outside=True)) == 1
+
+
 def test_empty_or_missing_pair_file(tmp_path):
     (tmp_path / "empty.txt").write_text("# nothing\n")
     with pytest.raises(InputError, match="at least one pair"):

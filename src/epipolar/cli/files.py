@@ -40,12 +40,13 @@ def staged_output(directory: Path, flag: str = "--output"):
     except OSError as exc:
         raise atomic.output_error(flag, directory, exc) from None
     try:
-        yield staging
-        directory.mkdir(exist_ok=True)
-        for item in staging.iterdir():  # each rename is atomic: a file is the old one or the new one
-            os.replace(item, directory / item.name)
-    except OSError as exc:
-        raise atomic.output_error(flag, directory, exc) from None
+        yield staging  # the files inside are written with io.atomic, which reports its own failures
+        try:
+            directory.mkdir(exist_ok=True)
+            for item in staging.iterdir():  # each rename is atomic: a file is the old one or the new one
+                os.replace(item, directory / item.name)
+        except OSError as exc:
+            raise atomic.output_error(flag, directory, exc) from None
     finally:
         shutil.rmtree(staging, ignore_errors=True)
 
