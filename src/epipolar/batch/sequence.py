@@ -20,13 +20,15 @@ from pathlib import Path
 from typing import Any
 
 from epipolar.batch.cameras import CameraSet
+from epipolar.batch.cluster import dask_client
 from epipolar.batch.pairs import Pair
 from epipolar.batch.results import iter_rows
-from epipolar.batch.runner import BatchStats, dask_client, run_batch
+from epipolar.batch.runner import BatchStats, run_batch
 from epipolar.camera import Camera
 from epipolar.config import AnalyzeOptions
 from epipolar.errors import InputError
-from epipolar.io.images import _SUFFIX_FORMAT
+from epipolar.io import atomic
+from epipolar.io.image_formats import SUFFIX_FORMAT
 from epipolar.validation import check_integer
 
 VIDEO_SUFFIXES = {".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v", ".mpg", ".mpeg", ".wmv"}
@@ -43,7 +45,7 @@ def list_frames(source: str | Path, work: str | Path, every: int = 1) -> tuple[P
     src = Path(source)
     every = check_integer(every, "every", 1)
     if src.is_dir():
-        names = sorted(p.name for p in src.iterdir() if p.suffix.lower() in _SUFFIX_FORMAT and p.is_file())
+        names = sorted(p.name for p in src.iterdir() if p.suffix.lower() in SUFFIX_FORMAT and p.is_file())
         folder = src
     elif src.is_file() and src.suffix.lower() in VIDEO_SUFFIXES:
         folder, names = _extract_video(src, Path(work) / "frames")
@@ -76,14 +78,16 @@ def _extract_video(video: Path, folder: Path) -> tuple[Path, list[str]]:
             if not ok:
                 break
             name = f"frame_{len(names):06d}.png"
-            if not cv2.imwrite(str(folder / name), frame):
-                raise InputError(f"work: cannot write frames into {folder}")
+            encoded, data = cv2.imencode(".png", frame)
+            if not encoded:
+                raise InputError(f"FRAMES: cannot encode frame {len(names)} of {video} as PNG")
+            atomic.write_bytes(folder / name, data.tobytes(), "work")
             names.append(name)
     finally:
         capture.release()
     if not names:
         raise InputError(f"FRAMES: no frame could be decoded from {video}")
-    done.write_text(f"{len(names)}\n")
+    atomic.write_text(done, f"{len(names)}\n", "--work")
     return folder, names
 
 
@@ -124,6 +128,7 @@ def select_initial_pairs(
     every: int = 1,
     workers: int | None = None,
     scheduler: str | None = None,
+    dashboard: bool = False,
     on_start=None,
     on_row=None,
 ) -> tuple[list[dict[str, Any]], list[str], BatchStats]:
@@ -135,6 +140,7 @@ def select_initial_pairs(
         work: folder for the results (``pairs.jsonl``), the feature cache and extracted video frames.
         max_gap: try at most this many frames after each reference.
         min_angle_deg: required median triangulation angle of the pair's points, degrees.
+        dashboard: serve the embedded Dask cluster's dashboard (port 8787).
 
     Returns:
         (chosen pairs in reference order, references without a pair, stats of the runs summed).
@@ -151,7 +157,7 @@ def select_initial_pairs(
     chosen: dict[int, dict[str, Any]] = {}
     total = BatchStats()
     open_refs = list(range(len(names) - 1))
-    with dask_client(workers, scheduler) as client:
+    with dask_client(workers, scheduler, dashboard=dashboard) as client:
         # The same runner settings for every gap: one cache, one results file, one cluster.
         runner = {"cameras": cameras, "options": options, "cache_root": cache, "client": client}
         for gap in range(1, max_gap + 1):

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from epipolar.batch.cache import FeatureCache, FeatureSettings
+from epipolar.batch.pairs import Pair
 from epipolar.camera import Camera
 from epipolar.config import AnalyzeOptions
 from epipolar.io.images import DEFAULT_MAX_PIXELS, pixel_limit
@@ -32,8 +33,13 @@ def pin_threads() -> None:
     OpenCV's pool is set here; BLAS pools read SINGLE_THREAD_ENV at import, so the driver sets it
     before starting workers (Dask's nanny also sets it by default).
     """
+    import warnings
+
     import cv2
 
+    from epipolar.io.images import ImageNote
+
+    warnings.simplefilter("ignore", ImageNote)  # a worker's stderr is the user's terminal: no notes
     for name, value in SINGLE_THREAD_ENV.items():
         os.environ.setdefault(name, value)
     if cv2.getNumThreads() != 1:
@@ -92,7 +98,7 @@ def detect_task(
 
 def error_row(name1: str, name2: str, error: dict[str, str], seconds: float = 0.0) -> dict[str, Any]:
     return {
-        "pair": f"{name1} {name2}",
+        "pair": Pair(name1, name2).key,
         "image1": name1,
         "image2": name2,
         "status": "error",
@@ -157,7 +163,12 @@ def pair_task(
             result = analyze(
                 path1, path2, camera1, None if shared else camera2, matches=found, options=options
             )
-        row: dict[str, Any] = {"pair": f"{name1} {name2}", "image1": name1, "image2": name2, "status": "ok"}
+        row: dict[str, Any] = {
+            "pair": Pair(name1, name2).key,
+            "image1": name1,
+            "image2": name2,
+            "status": "ok",
+        }
         row.update(result.to_dict())
         if result.pose is not None:
             row["pose"].update(R=result.pose.R.tolist(), t=result.pose.t.tolist())

@@ -8,10 +8,12 @@ and is registered by importing that module in ``epipolar/cli/__init__.py``.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import json
 import re
 import sys
+import warnings
 from enum import Enum
 from pathlib import Path
 from typing import Annotated, Any
@@ -77,7 +79,7 @@ def guarded(command):
         from epipolar.io.images import DEFAULT_MAX_PIXELS, pixel_limit
 
         try:
-            with pixel_limit(kwargs.get("max_pixels") or DEFAULT_MAX_PIXELS):
+            with pixel_limit(kwargs.get("max_pixels") or DEFAULT_MAX_PIXELS), _notes_as_lines():
                 return command(*args, **kwargs)
         except (typer.Exit, typer.Abort, SystemExit):
             raise
@@ -97,6 +99,25 @@ def guarded(command):
             raise typer.Exit(EXIT_INPUT) from None
 
     return wrapper
+
+
+@contextlib.contextmanager
+def _notes_as_lines():
+    """Show each ``ImageNote`` (e.g. which TIFF page is used) once, as a "note:" line on stderr."""
+    from epipolar.io.images import ImageNote
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("default", ImageNote)
+        previous = warnings.showwarning
+
+        def show(message, category, filename, lineno, file=None, line=None):
+            if issubclass(category, ImageNote):
+                stderr.print(f"note: {message}", highlight=False, soft_wrap=True)
+            else:
+                previous(message, category, filename, lineno, file, line)
+
+        warnings.showwarning = show
+        yield
 
 
 def _print_version(value: bool) -> None:
@@ -174,6 +195,7 @@ _ARGUMENT_FLAGS = {
     "scheduler",
 }
 _NAMES = re.compile(r"^([a-z][a-z0-9_]*(?:, [a-z][a-z0-9_]*)*): ")
+_QUOTED_NAME = re.compile(r"`([a-z][a-z0-9_]*)`")
 
 
 def as_cli_message(exc: EpipolarError) -> str:
@@ -181,9 +203,10 @@ def as_cli_message(exc: EpipolarError) -> str:
 
     Library errors start with the names of the arguments they are about (``"rig: calibrated for
     ..."``). An ``OptionError`` names option fields, each a flag; other errors name a flag only
-    when every name is in ``_ARGUMENT_FLAGS``.
+    when every name is in ``_ARGUMENT_FLAGS``. A hint inside the text names an argument in
+    backquotes (``"`allow_outside` reads it"``): the flag there too.
     """
-    text = str(exc)
+    text = _QUOTED_NAME.sub(lambda m: flag_of(m.group(1)), str(exc))
     found = _NAMES.match(text)
     if found is None:
         return text
@@ -235,10 +258,9 @@ def write_json(payload: dict, destination: str) -> None:
         sys.stdout.write(text + "\n")
         sys.stdout.flush()
         return
-    try:
-        Path(destination).write_text(text + "\n", encoding="utf-8")
-    except OSError as exc:
-        raise InputError(f"--json: cannot write {destination}: {exc.strerror or exc}") from None
+    from epipolar.io import atomic
+
+    atomic.write_text(destination, text + "\n", "--json")
 
 
 # The flag declarations live in cli/flags.py; re-exported here for the commands that import them from

@@ -29,6 +29,7 @@ import yaml
 from epipolar.camera import Camera
 from epipolar.errors import CalibrationError
 from epipolar.geometry import skew
+from epipolar.io import atomic
 
 
 @dataclass(frozen=True, eq=False)
@@ -169,8 +170,7 @@ def save_rig(rig: StereoRig, path: str | os.PathLike[str]) -> Path:
         storage.write("per_view_errors", np.array(list(per_view.values()), dtype=np.float64).reshape(-1, 2))
     for key, value in calibration_extras(rig.info).items():
         write_value(storage, key, value)
-    p.write_text(storage.releaseAndGetString(), encoding="utf-8")
-    return p
+    return atomic.write_text(p, storage.releaseAndGetString())
 
 
 def calibration_extras(info: dict) -> dict:
@@ -248,6 +248,4 @@ def ros_camera_info(
 
 def write_ros_camera_info(document: dict, path: str | os.PathLike[str]) -> Path:
     """Write a document of :func:`ros_camera_info` as YAML. Returns the path."""
-    p = Path(path)
-    p.write_text(yaml.safe_dump(document, sort_keys=False), encoding="utf-8")
-    return p
+    return atomic.write_text(path, yaml.safe_dump(document, sort_keys=False))
