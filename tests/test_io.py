@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from epipolar.camera import Camera
-from epipolar.errors import CalibrationError, ImageError, InputError
+from epipolar.errors import CalibrationError, ImageError, InputError, OutputError
 from epipolar.io import image_size, load_camera, load_image, save_camera, save_camera_json, to_gray
 from epipolar.io import images as images_module
 
@@ -243,7 +243,7 @@ def test_save_camera_json_round_trip(tmp_path):
 def test_save_errors(tmp_path):
     with pytest.raises(InputError, match="camera: expected a Camera"):
         save_camera(K, tmp_path / "k.yml")
-    with pytest.raises(CalibrationError, match="cannot write"):
+    with pytest.raises(OutputError, match="^output: cannot write .*k.yml.*previous k.yml is unchanged"):
         save_camera(Camera(K), tmp_path / "missing_dir" / "k.yml")
 
 

@@ -183,6 +183,7 @@ _ARGUMENT_FLAGS = {
     "board",
     "colmap",
     "matches_from",
+    "output",
     "rig",
     "calib",
     "camera",

@@ -30,6 +30,7 @@ import numpy as np
 
 from epipolar.camera import Camera
 from epipolar.errors import CalibrationError, InputError
+from epipolar.io import atomic
 from epipolar.io.calibration.base import CalibrationFile
 from epipolar.io.calibration.colmap import is_colmap, read_colmap
 from epipolar.io.calibration.kalibr import is_kalibr, read_kalibr
@@ -200,7 +201,5 @@ def save_camera_json(camera: Camera, path: str | os.PathLike[str]) -> Path:
 
 
 def _write_text(p: Path, text: str) -> None:
-    try:
-        p.write_text(text, encoding="utf-8")
-    except OSError as exc:
-        raise CalibrationError(f"{p}: cannot write calibration file: {exc.strerror or exc}") from None
+    """Atomically: a full disk or a killed process never leaves half a calibration file."""
+    atomic.write_text(p, text, "output")
