@@ -1,27 +1,31 @@
 """End-to-end two-view pipeline on real pairs with ground-truth pose.
 
-Compares, on the same image files in the same run:
+Compares, on the same image files in the same run (the methods take turns on each pair):
 - the guide's recipe: ORB 2000 at full resolution, brute-force Hamming + ratio 0.75,
-  ``cv2.findEssentialMat`` (RANSAC, 0.999, 1 px) + ``cv2.recoverPose``;
-- ``epipolar.analyze`` with its defaults, and with ORB 4000 at full resolution (the defaults before
-  the relative-pose issue).
+  ``cv2.findFundamentalMat`` (RANSAC, 1 px, 0.99), ``E = K2^T F K1``, ``cv2.recoverPose``;
+- ``epipolar.analyze`` with its defaults (the resolution policy of ``epipolar.escalation`` on);
+- ``epipolar.analyze`` with ``escalate=False`` (the first attempt only).
 
-Pairs: Strecha fountain-P11 gaps 1-4 (34 pairs), KITTI sequence 1 every 5th frame with gaps 1/3/5/8
-(39 pairs), from ../shared/data. Error = max(rotation, translation direction) in degrees, a failure
-counts as 180. For analyze also the precision of its "reliable" verdict (share of reliable pairs with
-error < 5 deg) and its recall (share of pairs with error < 2 deg called reliable).
+Pairs: Strecha fountain-P11 and entry-P10 gaps 1-4 (34 and 30 pairs), KITTI sequence 1 every 5th
+frame with gaps 1/3/5/8 (39 pairs), from ../shared/data. Error = max(rotation, translation
+direction) in degrees, a failure counts as 180. For analyze also the precision of its "reliable"
+verdict (share of reliable pairs with error < 5 deg), the reliable pairs over 10 deg, its recall
+(share of pairs with error < 2 deg called reliable) and the share of pairs that escalated; then the
+issue-12 targets per set, met or not.
 
-    .venv/bin/python benchmarks/pipeline.py [--data ../shared/data] [--sets fountain kitti1]
+    .venv/bin/python benchmarks/pipeline.py [--data ../shared/data] [--sets fountain entry-P10 kitti1]
+        [--records pairs.jsonl]
 
-Prints a Markdown table (the one in docs/benchmarks.md). Times are wall-clock ms per pair including
-image decoding, on whatever machine runs it: compare rows of one run, not across runs. The CPU ms
-column (process time, all threads) is steadier than wall time on a shared machine. benchmarks/pose.py
-prints the same table after its fixed-match tables.
+Times are wall-clock ms per pair including image decoding (and every attempt of an escalation), on
+whatever machine runs it: compare rows of one run, not across runs. The CPU ms column (process time,
+all threads) is steadier than wall time on a shared machine. benchmarks/pose.py prints the same
+table after its fixed-match tables.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import time
 from pathlib import Path
 
@@ -37,7 +41,11 @@ DEFAULT_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 
 
 def guide_recipe(pair: PosePair) -> tuple[np.ndarray, np.ndarray] | None:
-    """The plain OpenCV recipe of the guide; None when OpenCV fails or finds nothing."""
+    """The plain OpenCV recipe of the guide; None when OpenCV fails or finds nothing.
+
+    ORB 2000 at full resolution, brute-force Hamming + ratio 0.75, ``findFundamentalMat`` RANSAC
+    (1 px, 0.99), ``E = K2^T F K1``, ``recoverPose`` on F's inliers.
+    """
     img1 = cv2.imread(str(pair.image1), cv2.IMREAD_GRAYSCALE)
     img2 = cv2.imread(str(pair.image2), cv2.IMREAD_GRAYSCALE)
     orb = cv2.ORB_create(nfeatures=2000)
@@ -47,98 +55,156 @@ def guide_recipe(pair: PosePair) -> tuple[np.ndarray, np.ndarray] | None:
         return None
     knn = cv2.BFMatcher(cv2.NORM_HAMMING).knnMatch(d1, d2, k=2)
     good = [m for m in knn if len(m) == 2 and m[0].distance < 0.75 * m[1].distance]
-    if len(good) < 5:
+    if len(good) < 8:
         return None
     pts1 = np.float64([kp1[m[0].queryIdx].pt for m in good])
     pts2 = np.float64([kp2[m[0].trainIdx].pt for m in good])
-    K = np.asarray(pair.camera1.K)
+    K1, K2 = np.asarray(pair.camera1.K), np.asarray(pair.camera2.K)
+    cv2.setRNGSeed(0)
     try:
-        E, mask = cv2.findEssentialMat(pts1, pts2, K, cv2.RANSAC, 0.999, 1.0)
-        if E is None or E.shape != (3, 3):
-            E = None if E is None else E[:3]
-        if E is None:
+        F, mask = cv2.findFundamentalMat(pts1, pts2, cv2.FM_RANSAC, 1.0, 0.99)
+        if F is None or F.shape[0] < 3:
             return None
-        _, R, t, _ = cv2.recoverPose(E, pts1, pts2, K, mask=mask)
+        E = K2.T @ F[:3] @ K1
+        # recoverPose takes one K: pass normalized points when the cameras differ.
+        n1 = cv2.undistortPoints(pts1.reshape(-1, 1, 2), K1, None).reshape(-1, 2)
+        n2 = cv2.undistortPoints(pts2.reshape(-1, 1, 2), K2, None).reshape(-1, 2)
+        _, R, t, _ = cv2.recoverPose(E, n1, n2, np.eye(3), mask=mask)
     except cv2.error:
         return None
     return R, t.ravel()
 
 
+GUIDE = "guide's recipe (ORB 2000, F RANSAC, E, recoverPose)"
+DEFAULTS = "epipolar.analyze (defaults, escalation on)"
 #: Label -> analyze keyword options (None: the guide's recipe).
 DEFAULT_METHODS: dict[str, dict | None] = {
-    "guide's recipe (ORB 2000, RANSAC + recoverPose)": None,
-    "epipolar.analyze (defaults)": {},
-    "epipolar.analyze (ORB 4000, full resolution)": {
-        "features": "orb",
-        "max_features": 4000,
-        "max_image_side": None,
-    },
+    GUIDE: None,
+    DEFAULTS: {},
+    "epipolar.analyze (escalate=False)": {"escalate": False},
 }
+#: Precision counts reliable pairs under GOOD_DEG; recall is the share of pairs under RECALL_DEG
+#: called reliable (docs/benchmarks.md); WRONG_DEG is "confidently wrong".
+GOOD_DEG, RECALL_DEG, WRONG_DEG = 5.0, 2.0, 10.0
 
 
 def print_header() -> None:
     print(
         "| set (pairs) | method | AUC@5 | AUC@10 | AUC@20 | median err (deg) | ms / pair | CPU ms / pair "
-        "| precision of reliable | recall of reliable |"
+        f"| precision of reliable | reliable > {WRONG_DEG:g} deg | recall of reliable | escalated |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
 
 
-def run_set(name: str, pairs: list[PosePair], methods: dict[str, dict | None] | None = None) -> dict:
+def _run_one(pair: PosePair, options: dict | None) -> dict:
+    start, start_cpu = time.perf_counter(), time.process_time()
+    if options is None:
+        pose, verdict, attempts = guide_recipe(pair), None, []
+    else:
+        result = analyze(pair.image1, pair.image2, pair.camera1, pair.camera2, **options)
+        pose = None if result.pose is None else (result.pose.R, result.pose.t)
+        verdict, attempts = result.verdict, list(result.diagnosis.attempts)
+    return {
+        "pair": pair.name,
+        "seconds": time.perf_counter() - start,
+        "cpu": time.process_time() - start_cpu,
+        "error": 180.0 if pose is None else float(pose_error_deg(pose[0], pose[1], pair.R, pair.t)),
+        "verdict": verdict,
+        "attempts": attempts,
+    }
+
+
+def run_set(
+    name: str, pairs: list[PosePair], methods: dict[str, dict | None] | None = None, records: list | None = None
+) -> dict:
     """Print one row per method (methods run in turn on each pair so machine load hits them alike).
 
-    Returns ``{label: {"auc": [AUC@5, @10, @20], "seconds": mean wall s, "cpu": mean CPU s}}``.
+    Returns ``{label: {"auc", "seconds", "cpu", "precision", "wrong", "recall", "escalated"}}``;
+    appends every pair's record to ``records`` when given.
     """
     methods = methods or DEFAULT_METHODS
-    stats = {label: {"errors": [], "seconds": [], "cpu": [], "reliable": []} for label in methods}
+    rows = {label: [] for label in methods}
     for pair in pairs:
         for label, options in methods.items():
-            start, start_cpu = time.perf_counter(), time.process_time()
-            if options is None:
-                pose = guide_recipe(pair)
-                verdict = None
-            else:
-                result = analyze(pair.image1, pair.image2, pair.camera1, pair.camera2, **options)
-                pose = None if result.pose is None else (result.pose.R, result.pose.t)
-                verdict = result.verdict
-            row = stats[label]
-            row["seconds"].append(time.perf_counter() - start)
-            row["cpu"].append(time.process_time() - start_cpu)
-            row["errors"].append(180.0 if pose is None else pose_error_deg(pose[0], pose[1], pair.R, pair.t))
-            row["reliable"].append(verdict == "reliable")
+            rows[label].append(_run_one(pair, options))
+            if records is not None:
+                records.append({"set": name, "method": label, **rows[label][-1]})
     summary = {}
     for label, options in methods.items():
-        row = stats[label]
-        errors_a, reliable_a = np.array(row["errors"]), np.array(row["reliable"])
-        auc = pose_auc(errors_a)
-        if options is None:
-            precision = recall = "-"
-        else:
-            precision = f"{np.mean(errors_a[reliable_a] < 5):.2f}" if reliable_a.any() else "-"
-            good = errors_a < 2
-            recall = f"{np.mean(reliable_a[good]):.2f}" if good.any() else "-"
+        row = rows[label]
+        errors = np.array([r["error"] for r in row])
+        reliable = np.array([r["verdict"] == "reliable" for r in row])
+        escalated = np.mean([len(r["attempts"]) > 1 for r in row])
+        stats = {
+            "auc": pose_auc(errors),
+            "seconds": float(np.mean([r["seconds"] for r in row])),
+            "cpu": float(np.mean([r["cpu"] for r in row])),
+            "precision": float(np.mean(errors[reliable] < GOOD_DEG)) if reliable.any() else None,
+            "wrong": int(np.count_nonzero(reliable & (errors > WRONG_DEG))),
+            "recall": float(np.mean(reliable[errors < RECALL_DEG])) if (errors < RECALL_DEG).any() else None,
+            "escalated": float(escalated),
+        }
+        summary[label] = stats
+        judged = options is not None
+        auc = stats["auc"]
         print(
             f"| {name} ({len(pairs)}) | {label} | {auc[0]:.1f} | {auc[1]:.1f} | {auc[2]:.1f} | "
-            f"{np.median(errors_a):.2f} | {1000 * np.mean(row['seconds']):.0f} | "
-            f"{1000 * np.mean(row['cpu']):.0f} | {precision} | {recall} |",
+            f"{np.median(errors):.2f} | {1000 * stats['seconds']:.0f} | {1000 * stats['cpu']:.0f} | "
+            f"{_share(stats['precision']) if judged else '-'} | {stats['wrong'] if judged else '-'} | "
+            f"{_share(stats['recall']) if judged else '-'} | {f'{escalated:.0%}' if judged else '-'} |",
             flush=True,
         )
-        summary[label] = {"auc": auc, "seconds": np.mean(row["seconds"]), "cpu": np.mean(row["cpu"])}
     return summary
+
+
+def _share(value: float | None) -> str:
+    return "-" if value is None else f"{value:.2f}"
+
+
+#: The targets of issue 12 for analyze's defaults, per pose set.
+TARGETS = {"precision": 0.98, "recall": 0.90, "auc5": 92.0, "time": 1.5}
+
+
+def target_lines(name: str, summary: dict) -> list[str]:
+    """One line per target: the measured value and met / NOT met."""
+    ours, guide = summary[DEFAULTS], summary[GUIDE]
+    ratio = ours["seconds"] / guide["seconds"]
+    checks = [
+        ("precision of reliable >= 0.98", ours["precision"], (ours["precision"] or 0) >= TARGETS["precision"]),
+        (f"no reliable pair > {WRONG_DEG:g} deg", ours["wrong"], ours["wrong"] == 0),
+        ("recall >= 0.90", ours["recall"], (ours["recall"] or 0) >= TARGETS["recall"]),
+        ("AUC@5 >= 92", round(ours["auc"][0], 1), ours["auc"][0] >= TARGETS["auc5"]),
+        ("time <= 1.5x the guide's (wall)", f"{ratio:.2f}x", ratio <= TARGETS["time"]),
+    ]
+    return [
+        f"{name}: {what}: {value if not isinstance(value, float) else f'{value:.2f}'} "
+        f"({'met' if ok else 'NOT met'})"
+        for what, value, ok in checks
+    ]
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--data", type=Path, default=DEFAULT_DATA)
-    parser.add_argument("--sets", nargs="+", default=["fountain", "kitti1"], choices=["fountain", "kitti1"])
+    names = ["fountain", "entry-P10", "kitti1"]
+    parser.add_argument("--sets", nargs="+", default=names, choices=names)
+    parser.add_argument("--records", type=Path, help="write every pair's result here (JSON lines)")
     args = parser.parse_args()
     loaders = {
         "fountain": lambda: strecha_pairs(args.data / "pose" / "strecha_fountain-P11"),
+        "entry-P10": lambda: strecha_pairs(args.data / "pose" / "strecha_entry-P10"),
         "kitti1": lambda: kitti_pairs(args.data / "pose" / "kitti_odometry_seq1"),
     }
     print_header()
+    records: list = []
+    lines = []
     for name in args.sets:
-        run_set(name, loaders[name]())
+        lines += target_lines(name, run_set(name, loaders[name](), records=records))
+    print()
+    for line in lines:
+        print(f"- {line}")
+    if args.records:
+        args.records.write_text("".join(json.dumps(r) + "\n" for r in records))
 
 
 if __name__ == "__main__":

@@ -6,10 +6,15 @@ estimator; threshold 1 px at that working resolution; error = max(rotation, tran
 in degrees, a failure counts as 180; AUC at 5 / 10 / 20 deg; ms / pair times the estimator only.
 
 Tables:
-1. fixed matches on Strecha fountain-P11 (gaps 1-4, 34 pairs) and KITTI sequence 1 (every 5th frame,
-   gaps 1/3/5/8, 39 pairs): the guide's recipe (``findEssentialMat`` RANSAC + ``recoverPose``),
-   OpenCV USAC_MAGSAC / USAC_ACCURATE (+ ``recoverPose``), PoseLib with its defaults, pycolmap
-   ``estimate_essential_matrix`` and ``epipolar.estimate_pose``;
+1. fixed matches on Strecha fountain-P11 (gaps 1-4, 34 pairs), Strecha entry-P10 (gaps 1-4, 30
+   pairs) and KITTI sequence 1 (every 5th frame, gaps 1/3/5/8, 39 pairs): the guide's recipe
+   (``findEssentialMat`` RANSAC + ``recoverPose``), OpenCV USAC_MAGSAC / USAC_ACCURATE (+
+   ``recoverPose``), PoseLib with its defaults, pycolmap ``estimate_essential_matrix`` and
+   ``epipolar.estimate_pose`` on the matches as given, in a random order, and with ``ordered=True``;
+   the AUC@5 and time of ours against PoseLib, and the pairs ours returns ok=True with no warning
+   but > 10 deg off where PoseLib is within 2 deg;
+1b. "stopping": the stopping rule (minimum iterations, trials multiplier) of uniform sampling,
+   worst and mean AUC@5 over seeds on every pose set, against PoseLib's defaults;
 2. the ScanNet sample (hard pairs, everyone fails): how often each estimator returns something
    confidently wrong (error > 10 deg with >= 50 inliers), and how many of those our result flags;
 3. F without intrinsics on kusvod2: median symmetric epipolar distance of the hand-verified points
@@ -17,7 +22,7 @@ Tables:
 4. the whole default pipeline (``epipolar.analyze`` with no options) against the guide's pipeline,
    rows from benchmarks/pipeline.py.
 
-    .venv/bin/python benchmarks/pose.py [--data ../shared/data] [--tables fixed scannet fundamental pipeline]
+    .venv/bin/python benchmarks/pose.py [--data ../shared/data] [--tables fixed stopping scannet fundamental pipeline]
 
 Features and matches are cached under benchmarks/.cache/ (git-ignored), so a rerun times only the
 estimators. pycolmap is a benchmark-only dependency (``pip install -e '.[bench]'``); its rows are
@@ -41,6 +46,7 @@ import epipolar
 from epipolar.bench.datasets import PosePair, kitti_pairs, scannet_pairs, strecha_pairs
 from epipolar.bench.metrics import pose_auc
 from epipolar.camera import Camera
+from epipolar.estimation import RansacSettings
 from epipolar.features import Features, detect, match
 from epipolar.geometry import pose_error_deg, symmetric_epipolar_distance
 from epipolar.io.images import to_gray
@@ -210,11 +216,28 @@ def pycolmap_essential(pts1, pts2, K1, K2):
     return pose.rotation.matrix(), pose.translation, int(result["num_inliers"])
 
 
-def ours(pts1, pts2, K1, K2):
-    result = epipolar.estimate_pose(pts1, pts2, K1, K2, threshold=THRESHOLD_PX)
+def ours(pts1, pts2, K1, K2, **kwargs):
+    result = epipolar.estimate_pose(pts1, pts2, K1, K2, threshold=THRESHOLD_PX, **kwargs)
     if not result.ok:
         return None
-    return result.R, result.t, result.num_inliers
+    return result.R, result.t, result.num_inliers, bool(result.warnings)
+
+
+def shuffled(estimator: Callable) -> Callable:
+    """The estimator on the same matches in a random order (a fixed permutation per match set)."""
+
+    def run(pts1, pts2, K1, K2):
+        order = np.random.default_rng(len(pts1)).permutation(len(pts1))
+        return estimator(pts1[order], pts2[order], K1, K2)
+
+    return run
+
+
+def ours_with_settings(**settings) -> Callable:
+    def run(pts1, pts2, K1, K2):
+        return ours(pts1, pts2, K1, K2, settings=RansacSettings(**settings))
+
+    return run
 
 
 def pose_estimators() -> dict[str, Callable]:
@@ -227,6 +250,10 @@ def pose_estimators() -> dict[str, Callable]:
     if pycolmap is not None:
         out["pycolmap `estimate_essential_matrix`"] = pycolmap_essential
     out["epipolar `estimate_pose` (ours)"] = ours
+    out["epipolar `estimate_pose` (ours), matches shuffled"] = shuffled(ours)
+    out["epipolar `estimate_pose` (ours), `ordered=True` (PROSAC on the ratio-test order)"] = (
+        lambda a, b, K1, K2: ours(a, b, K1, K2, ordered=True)
+    )
     return out
 
 
@@ -237,7 +264,7 @@ def evaluate_pose(pairs: list[FixedPair], estimators: dict[str, Callable], repea
     time is the fastest of its rounds, so that load from other processes on a shared machine hits
     every estimator alike instead of whichever happened to run during a busy spell.
     """
-    out = {label: {"errors": [], "inliers": [], "seconds": []} for label in estimators}
+    out = {label: {"errors": [], "inliers": [], "seconds": [], "unflagged": []} for label in estimators}
     for pair in pairs:
         K1, K2 = np.asarray(pair.camera1.K), np.asarray(pair.camera2.K)
         best = dict.fromkeys(estimators, np.inf)
@@ -253,10 +280,13 @@ def evaluate_pose(pairs: list[FixedPair], estimators: dict[str, Callable], repea
             if result is None:
                 row["errors"].append(180.0)
                 row["inliers"].append(0)
+                row["unflagged"].append(False)
             else:
                 R, t = np.asarray(result[0]), np.ravel(result[1])
                 row["errors"].append(pose_error_deg(R, t, pair.R, pair.t))
                 row["inliers"].append(result[2])
+                # ok and no warning: returned as if it were right (only ours reports warnings).
+                row["unflagged"].append(not (len(result) > 3 and result[3]))
     return {label: {k: np.array(v) for k, v in row.items()} for label, row in out.items()}
 
 
@@ -264,7 +294,7 @@ def fixed_table(sets: dict[str, list[FixedPair]], repeats: int) -> None:
     print("| set (pairs) | estimator | AUC@5 | AUC@10 | AUC@20 | median err (deg) | ms / pair |")
     print("|---|---|---|---|---|---|---|")
     estimators = pose_estimators()
-    summary = []
+    summary, misses = [], []
     for name, pairs in sets.items():
         stats = evaluate_pose(pairs, estimators, repeats)
         aucs = {}
@@ -275,15 +305,89 @@ def fixed_table(sets: dict[str, list[FixedPair]], repeats: int) -> None:
                 f"{np.median(row['errors']):.2f} | {1000 * np.mean(row['seconds']):.1f} |",
                 flush=True,
             )
-        ours, poselib_, guide = (next(k for k in stats if key in k) for key in ("ours", "PoseLib", "guide"))
-        ratio = np.mean(stats[ours]["seconds"]) / np.mean(stats[poselib_]["seconds"])
-        summary.append(
-            f"{name}: AUC@5 ours - PoseLib = {aucs[ours][0] - aucs[poselib_][0]:+.1f}, "
-            f"ours - guide = {aucs[ours][0] - aucs[guide][0]:+.1f}, time ours / PoseLib = {ratio:.2f}x"
+        poselib_ = next(k for k in stats if "PoseLib" in k)
+        ours_labels = [k for k in stats if "(ours)" in k]
+        ratio = np.mean(stats[ours_labels[0]]["seconds"]) / np.mean(stats[poselib_]["seconds"])
+        deltas = ", ".join(
+            f"{label.split('(ours)')[1].strip(', ') or 'as given'} {aucs[label][0] - aucs[poselib_][0]:+.1f}"
+            for label in ours_labels
         )
+        summary.append(f"{name}: AUC@5 ours - PoseLib: {deltas}; time ours / PoseLib = {ratio:.2f}x")
+        misses += _confident_misses(name, pairs, stats, poselib_, ours_labels)
     print()
     for line in summary:
         print(f"- {line}")
+    print()
+    print(
+        f"Pairs where ours returns ok=True with no warning and misses by > {MISS_DEG:g} deg while "
+        f"PoseLib is within {CLOSE_DEG:g} deg: {len(misses)}"
+    )
+    if misses:
+        print()
+        print("| set | pair | estimator | ours (deg) | PoseLib (deg) |")
+        print("|---|---|---|---|---|")
+        for line in misses:
+            print(line)
+
+
+#: The "confidently wrong where PoseLib is right" bounds of the issue (ours > 10 deg, PoseLib < 2 deg).
+MISS_DEG, CLOSE_DEG = 10.0, 2.0
+
+
+def _confident_misses(name, pairs, stats, poselib_, ours_labels) -> list[str]:
+    out = []
+    reference = stats[poselib_]["errors"]
+    for label in ours_labels:
+        row = stats[label]
+        bad = (row["errors"] > MISS_DEG) & row["unflagged"] & (reference < CLOSE_DEG)
+        for i in np.flatnonzero(bad):
+            out.append(
+                f"| {name} | {pairs[i].name} | {label} | {row['errors'][i]:.1f} | {reference[i]:.2f} |"
+            )
+    return out
+
+
+#: Stopping rules compared in the "stopping" table: (min_iterations, trials_multiplier).
+STOPPING_RULES = [(0, 1.0), (0, 3.0), (50, 3.0), (100, 3.0), (200, 3.0), (1000, 3.0)]
+#: Seeds each rule runs with: the fits hand the backend the matches in a canonical order, so a
+#: random order of the matches is just another seed; the worst seed is one unlucky draw.
+STOPPING_SEEDS = 5
+
+
+def stopping_table(sets: dict[str, list[FixedPair]]) -> None:
+    """AUC@5 of uniform sampling under each stopping rule, worst and mean over seeds, per set.
+
+    Also the pairs any seed misses by > MISS_DEG where PoseLib (defaults) is within CLOSE_DEG, and
+    the time per pair over all sets; PoseLib with its defaults is the anchor of the same run.
+    """
+    header = " | ".join(f"{name} AUC@5 worst / mean" for name in sets)
+    print(f"| stopping rule (uniform sampling) | {header} | misses (any seed) | ms / pair |")
+    print("|---" * (len(sets) + 3) + "|")
+    anchor = "PoseLib `estimate_relative_pose` (defaults)"
+    labels = [anchor] + [f"ours: min {m} iterations, x{k:g}" for m, k in STOPPING_RULES]
+    cells = {label: [] for label in labels}
+    misses = dict.fromkeys(labels, 0)
+    seconds = {label: [] for label in labels}
+    for pairs in sets.values():
+        reference = evaluate_pose(pairs, {anchor: poselib_defaults})[anchor]
+        seconds[anchor] += list(reference["seconds"])
+        cells[anchor].append(f"{pose_auc(reference['errors'])[0]:.1f}")
+        for label, (m, k) in zip(labels[1:], STOPPING_RULES, strict=True):
+            aucs, missed = [], np.zeros(len(pairs), dtype=bool)
+            for seed in range(STOPPING_SEEDS):
+                estimator = ours_with_settings(seed=seed, min_iterations=m, trials_multiplier=k)
+                row = evaluate_pose(pairs, {label: estimator})[label]
+                aucs.append(pose_auc(row["errors"])[0])
+                seconds[label] += list(row["seconds"])
+                missed |= (row["errors"] > MISS_DEG) & (reference["errors"] < CLOSE_DEG)
+            cells[label].append(f"{min(aucs):.1f} / {np.mean(aucs):.1f}")
+            misses[label] += int(np.count_nonzero(missed))
+    for label in labels:
+        print(
+            f"| {label} | {' | '.join(cells[label])} | {misses[label]} | "
+            f"{1000 * np.mean(seconds[label]):.1f} |",
+            flush=True,
+        )
 
 
 def scannet_table(pairs: list[FixedPair], repeats: int) -> None:
@@ -424,19 +528,26 @@ def main() -> None:
     parser.add_argument(
         "--tables",
         nargs="+",
-        default=["fixed", "scannet", "fundamental", "pipeline"],
-        choices=["fixed", "scannet", "fundamental", "pipeline"],
+        default=["fixed", "stopping", "scannet", "fundamental", "pipeline"],
+        choices=["fixed", "stopping", "scannet", "fundamental", "pipeline"],
     )
     parser.add_argument("--repeats", type=int, default=3, help="time each estimator call this many times")
     args = parser.parse_args()
     pose_root = args.data / "pose"
     sets = {
         "fountain": lambda: strecha_pairs(pose_root / "strecha_fountain-P11"),
+        "entry-P10": lambda: strecha_pairs(pose_root / "strecha_entry-P10"),
         "kitti1": lambda: kitti_pairs(pose_root / "kitti_odometry_seq1"),
     }
     print(f"OpenCV {cv2.__version__}, pycolmap {getattr(pycolmap, '__version__', 'missing')}\n")
+    fixed = {}
+    if {"fixed", "stopping"} & set(args.tables):
+        fixed = {name: fixed_pose_pairs(load()) for name, load in sets.items()}
     if "fixed" in args.tables:
-        fixed_table({name: fixed_pose_pairs(load()) for name, load in sets.items()}, args.repeats)
+        fixed_table(fixed, args.repeats)
+        print()
+    if "stopping" in args.tables:
+        stopping_table(fixed)
         print()
     if "scannet" in args.tables:
         scannet_table(fixed_pose_pairs(scannet_pairs(pose_root / "superglue_scannet_sample")), 1)
@@ -448,13 +559,7 @@ def main() -> None:
         pipeline.print_header()
         lines = []
         for name, load in sets.items():
-            summary = pipeline.run_set(name, load(), pipeline.DEFAULT_METHODS)
-            guide, ours = (next(v for k, v in summary.items() if key in k) for key in ("guide", "defaults"))
-            lines.append(
-                f"{name}: analyze AUC@5 {ours['auc'][0]:.1f} (guide {guide['auc'][0]:.1f}), "
-                f"time analyze / guide "
-                f"= {ours['seconds'] / guide['seconds']:.2f}x wall, {ours['cpu'] / guide['cpu']:.2f}x CPU"
-            )
+            lines += pipeline.target_lines(name, pipeline.run_set(name, load(), pipeline.DEFAULT_METHODS))
         print()
         for line in lines:
             print(f"- {line}")

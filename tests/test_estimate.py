@@ -180,3 +180,78 @@ def test_analyze_does_not_call_collinear_matches_planar():
     assert result.verdict == "unreliable"
     assert result.diagnosis.configuration not in ("planar", "planar_or_panoramic", "panoramic")
     assert "one line" in result.models["F"].message
+
+
+# ------------------------------------------------------------------------------------------------
+# The order of the matches (issue 12): uniform sampling on a canonical order unless a score is given
+
+
+def _permutation(n, seed=7):
+    return np.random.default_rng(seed).permutation(n)
+
+
+@pytest.mark.parametrize("fit", ["F", "E", "H"])
+def test_every_fit_is_the_same_in_any_order_of_the_matches(fit):
+    scene = make_scene(seed=21, n_points=300, noise_px=0.5, outlier_ratio=0.4, planar=fit == "H")
+    cam1, cam2 = _cameras(scene)
+    order = _permutation(len(scene.pts1))
+
+    def run(a, b):
+        if fit == "F":
+            return fit_fundamental(a, b, 1.0)
+        if fit == "E":
+            return fit_essential(a, b, cam1, cam2, 1.0)
+        return fit_homography(a, b, 2.0)
+
+    a = run(scene.pts1, scene.pts2)
+    b = run(scene.pts1[order], scene.pts2[order])
+    assert a.ok and b.ok
+    assert np.array_equal(a.inliers[order], b.inliers)
+    assert np.allclose(a.matrix, b.matrix, atol=1e-12) or np.allclose(a.matrix, -b.matrix, atol=1e-12)
+
+
+def test_scores_sample_best_first_and_travel_with_their_matches():
+    scene = make_scene(seed=22, n_points=300, noise_px=0.5, outlier_ratio=0.5)
+    cam1, cam2 = _cameras(scene)
+    # A score that knows the outliers (the synthetic scene puts them last): PROSAC finds the model.
+    scores = -np.arange(len(scene.pts1), dtype=float)
+    order = _permutation(len(scene.pts1))
+    a = fit_essential(scene.pts1, scene.pts2, cam1, cam2, 1.0, scores=scores)
+    b = fit_essential(scene.pts1[order], scene.pts2[order], cam1, cam2, 1.0, scores=scores[order])
+    assert a.ok and np.array_equal(a.inliers[order], b.inliers)
+    assert pose_error_deg(a.R, a.t, scene.R, scene.t) < 1.0
+
+
+def test_bad_scores_raise_input_error_naming_scores():
+    scene = make_scene(seed=23, n_points=50)
+    for bad in (np.ones(49), np.full(50, np.nan), "abc", np.ones((50, 2))):
+        with pytest.raises(InputError, match="^scores:"):
+            fit_fundamental(scene.pts1, scene.pts2, 1.0, scores=bad)
+
+
+@pytest.mark.parametrize(
+    "field, value",
+    [
+        ("seed", -1),
+        ("seed", 2**31),
+        ("confidence", 1.0),
+        ("confidence", 0),
+        ("max_iterations", 0),
+        ("min_iterations", -1),
+        ("min_iterations", 1.5),
+        ("trials_multiplier", 0.5),
+        ("trials_multiplier", float("nan")),
+        ("progressive", "yes"),
+        ("refine", 1),
+    ],
+)
+def test_ransac_settings_refuse_bad_values_naming_the_field(field, value):
+    from epipolar.errors import OptionError
+
+    with pytest.raises(OptionError, match=f"^{field}: expected"):
+        RansacSettings(**{field: value})
+
+
+def test_default_stopping_rule_keeps_a_safety_margin():
+    settings = RansacSettings()
+    assert settings.min_iterations >= 100 and settings.trials_multiplier > 1 and not settings.progressive

@@ -303,3 +303,28 @@ def test_a_viewpoint_change_no_descriptor_survives_is_a_warning():
     result = estimate_pose(x1[:, :2] / x1[:, 2:], x2[:, :2] / x2[:, 2:], K, K)
     assert result.ok
     assert any("viewpoint change" in w for w in result.warnings)
+
+
+def test_estimate_pose_is_the_same_in_any_order_and_ordered_means_best_first():
+    scene = make_scene(seed=31, n_points=400, noise_px=0.5, outlier_ratio=0.45)
+    order = np.random.default_rng(0).permutation(len(scene.pts1))
+    a = estimate_pose(scene.pts1, scene.pts2, scene.K1, scene.K2)
+    b = estimate_pose(scene.pts1[order], scene.pts2[order], scene.K1, scene.K2)
+    assert np.allclose(a.R, b.R, atol=1e-12) and np.allclose(a.t, b.t, atol=1e-12)
+    assert a.warnings == b.warnings and np.array_equal(a.inliers[order], b.inliers)
+    first = estimate_pose(scene.pts1, scene.pts2, scene.K1, scene.K2, ordered=True)
+    scored = estimate_pose(scene.pts1, scene.pts2, scene.K1, scene.K2, scores=-np.arange(400.0))
+    assert np.array_equal(first.R, scored.R) and pose_error_deg(first.R, first.t, scene.R, scene.t) < 1.0
+    fa = estimate_fundamental(scene.pts1, scene.pts2)
+    fb = estimate_fundamental(scene.pts1[order], scene.pts2[order])
+    assert np.array_equal(fa.inliers[order], fb.inliers)
+
+
+def test_scores_and_ordered_are_validated():
+    scene = make_scene(seed=32, n_points=40)
+    with pytest.raises(InputError, match="^scores, ordered:"):
+        estimate_pose(scene.pts1, scene.pts2, scene.K1, scores=np.ones(40), ordered=True)
+    with pytest.raises(InputError, match="^ordered:"):
+        estimate_fundamental(scene.pts1, scene.pts2, ordered="yes")
+    with pytest.raises(InputError, match="^scores:"):
+        estimate_pose(scene.pts1, scene.pts2, scene.K1, scores=np.ones(3))

@@ -202,3 +202,73 @@ def test_repeated_matches_are_evidence_once(rendered_pair):
     m = result.diagnosis.metrics
     assert m["num_matches"] == 12 and m["num_duplicate_matches"] == 48
     assert result.verdict == "unreliable"
+
+
+# ------------------------------------------------------------------------------------------------
+# The resolution policy (issue 12): start coarse, escalate when the evidence is thin
+
+
+def _without_seconds(attempts):
+    return [{k: v for k, v in a.items() if k != "seconds"} for a in attempts]
+
+
+def test_thin_evidence_escalates_records_every_attempt_and_keeps_the_best_supported(rendered_pair):
+    p = rendered_pair
+    # A 128 px copy with 60 features: too few inliers for the image, so analyze looks again finer.
+    result = analyze(p.image1, p.image2, p.K, max_image_side=128, max_features=60)
+    attempts = result.diagnosis.attempts
+    assert len(attempts) >= 2
+    sides = [max(a["working_size"]) for a in attempts]
+    assert sides == sorted(sides) and sides[0] == 128 and sides[1] == 256
+    assert [a["changes"]["max_features"] for a in attempts[:2]] == [60, 120]
+    assert attempts[0]["escalate_because"], attempts[0]
+    assert sum(a["chosen"] for a in attempts) == 1
+    chosen = next(a for a in attempts if a["chosen"])
+    assert chosen["num_inliers"] == max(a["num_inliers"] for a in attempts)
+    assert result.diagnosis.metrics["num_inliers"] == chosen["num_inliers"]
+    assert result.verdict == chosen["verdict"]
+    assert pose_error_deg(result.pose.R, result.pose.t, p.R, p.t) < 2.0
+    # Deterministic: the same pair and options give the same attempts.
+    again = analyze(p.image1, p.image2, p.K, max_image_side=128, max_features=60)
+    assert _without_seconds(again.diagnosis.attempts) == _without_seconds(attempts)
+    assert json.loads(json.dumps(result.to_dict(), allow_nan=False))["diagnosis"]["attempts"]
+
+
+def test_escalate_false_keeps_the_first_attempt(rendered_pair):
+    p = rendered_pair
+    once = analyze(p.image1, p.image2, p.K, max_image_side=128, max_features=60, escalate=False)
+    assert once.diagnosis.attempts == ()
+    assert max(once.inputs["working_size"]) <= 160
+
+
+def test_clear_evidence_does_not_escalate(rendered_pair):
+    p = rendered_pair
+    result = analyze(p.image1, p.image2, p.K)
+    assert result.verdict == "reliable" and result.diagnosis.attempts == ()
+
+
+def test_wide_frames_keep_a_usable_short_side():
+    from epipolar.twoview import working_gray
+
+    frame = np.zeros((376, 1241), dtype=np.uint8)
+    gray, (sx, sy) = working_gray(frame, 512)
+    assert gray.shape[0] * gray.shape[1] >= 512 * 512 / 1.5 * 0.99 and gray.shape[0] >= 220
+    assert abs(sx - gray.shape[1] / 1241) < 1e-12 and abs(sy - gray.shape[0] / 376) < 1e-12
+    photo, _ = working_gray(np.zeros((2048, 3072), dtype=np.uint8), 512)
+    assert photo.shape == (341, 512)
+
+
+def test_escalation_options_are_validated():
+    with pytest.raises(OptionError, match="^escalate:"):
+        analyze(np.zeros((64, 64), np.uint8), np.zeros((64, 64), np.uint8), escalate="yes")
+
+
+def test_user_matches_in_any_order_give_the_same_verdict_and_pose(rendered_pair):
+    p = rendered_pair
+    found = analyze(p.image1, p.image2, p.K).matches
+    order = np.random.default_rng(3).permutation(len(found))
+    a = analyze(p.image1, p.image2, p.K, matches=(found.pts1, found.pts2))
+    b = analyze(p.image1, p.image2, p.K, matches=(found.pts1[order], found.pts2[order]))
+    assert a.verdict == b.verdict and a.diagnosis.configuration == b.diagnosis.configuration
+    assert [r.check for r in a.diagnosis.failed] == [r.check for r in b.diagnosis.failed]
+    assert pose_error_deg(a.pose.R, a.pose.t, b.pose.R, b.pose.t) < 1e-9

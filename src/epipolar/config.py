@@ -33,6 +33,14 @@ def _integer(record: Any, name: str, minimum: int, maximum: int | None = None) -
     object.__setattr__(record, name, int(value))
 
 
+def _flag(record: Any, name: str) -> None:
+    """Check a True / False field (numpy bools welcome) and store it as a plain bool."""
+    value = getattr(record, name)
+    if not isinstance(value, (bool, np.bool_)):
+        raise OptionError(f"{name}: expected True or False, got {value!r}")
+    object.__setattr__(record, name, bool(value))
+
+
 #: Largest seed: OpenCV's RNG and PoseLib take a 32-bit C int.
 MAX_SEED = 2**31 - 1
 
@@ -190,8 +198,13 @@ class AnalyzeOptions:
     Attributes:
         features: detector name, a key of ``epipolar.features.DETECTORS``.
         max_features: feature budget per image.
-        max_image_side: detect on a copy downscaled so its longer side is at most this (px);
-            None keeps full resolution. Points are always reported in input-image pixels.
+        max_image_side: detect on a copy downscaled so its longer side is at most this (px), or
+            wider than 3:2 so that it keeps the pixels of a 3:2 frame of that side (a 1241x376 KITTI
+            frame is searched at 761x230, not 512x155); None keeps full resolution. Points are
+            always reported in input-image pixels.
+        escalate: when a check that resolution can fix fails or is near its bound, analyze again
+            with twice the working side and features (``epipolar.escalation``); False keeps the
+            first attempt. Only for matches analyze finds itself.
         ratio: Lowe's ratio-test bound (None disables it).
         cross_check: keep only mutual nearest neighbours.
         top_k: keep at most this many matches (best descriptor distance first) before RANSAC.
@@ -213,6 +226,7 @@ class AnalyzeOptions:
     features: str = "sift"
     max_features: int = 2000
     max_image_side: int | None = 512
+    escalate: bool = True
     ratio: float | None = 0.8
     cross_check: bool = False
     top_k: int | None = None
@@ -221,7 +235,8 @@ class AnalyzeOptions:
     backend: str = "auto"
     seed: int = 0
     confidence: float = 0.9999
-    max_iterations: int = 10000
+    #: ``estimation.backends.base.MAX_ITERATIONS`` (PoseLib's cap; the adaptive rule stops far earlier).
+    max_iterations: int = 100000
     min_triangulation_angle_deg: float = 2.0
     fit_homography: bool = True
     diagnosis: DiagnosisOptions = field(default_factory=DiagnosisOptions)
@@ -244,10 +259,8 @@ class AnalyzeOptions:
         _real(self, "threshold_px", 0.0, 1e4, False, False, "a pixel threshold > 0")
         _real(self, "confidence", 0.0, 1.0, False, False, "a probability in (0, 1)")
         _real(self, "min_triangulation_angle_deg", 0.0, 90.0, True, False, "degrees in [0, 90)")
-        for name in ("cross_check", "fit_homography"):
-            if not isinstance(getattr(self, name), (bool, np.bool_)):
-                raise OptionError(f"{name}: expected True or False, got {getattr(self, name)!r}")
-            object.__setattr__(self, name, bool(getattr(self, name)))
+        for name in ("cross_check", "fit_homography", "escalate"):
+            _flag(self, name)
         if not isinstance(self.diagnosis, DiagnosisOptions):
             raise OptionError(f"diagnosis: expected DiagnosisOptions, got {type(self.diagnosis).__name__}")
 

@@ -75,9 +75,32 @@ def analyze(
     img1, img2 = load_image(image1, "image1"), load_image(image2, "image2")
     cam1, cam2 = _cameras(camera1, camera2, image_size(img1), image_size(img2))
     timings["load"] = time.perf_counter() - tic
+    described = (_describe(image1), _describe(image2))
 
+    def attempt(attempt_opts: AnalyzeOptions, spent: dict[str, float]) -> TwoViewResult:
+        return _analyze_loaded(
+            img1, img2, cam1, cam2, matches, expected_pose, attempt_opts, described, spent, time.perf_counter()
+        )
+
+    result = attempt(opts, timings)
+    result.timings["total"] = time.perf_counter() - start
+    if opts.escalate and matches is None:
+        from epipolar.escalation import escalate
+
+        sizes = (image_size(img1), image_size(img2))
+        result = escalate(result, opts, sizes, lambda finer: attempt(finer, {}))
+    if retry:
+        result = _retry(result, image1, image2, camera1, camera2, matches, expected_pose, opts)
+    return result
+
+
+def _analyze_loaded(
+    img1, img2, cam1, cam2, matches, expected_pose, opts: AnalyzeOptions, described, timings, start
+) -> TwoViewResult:
+    """One attempt on images already loaded: features (or the given matches), fits, pose, diagnosis."""
+    working_size = None
     if matches is None:
-        found = _detect_and_match(img1, img2, opts, timings)
+        found, working_size = _detect_and_match(img1, img2, opts, timings)
     else:
         found = matches if isinstance(matches, Matches) else Matches.from_points(*matches)
 
@@ -108,21 +131,19 @@ def analyze(
     timings["total"] = time.perf_counter() - start
 
     inputs = {
-        "image1": _describe(image1),
-        "image2": _describe(image2),
+        "image1": described[0],
+        "image2": described[1],
         "size1": list(image_size(img1)),
         "size2": list(image_size(img2)),
+        "working_size": working_size,
         "calibrated": cam1 is not None,
         "camera1": None if cam1 is None else cam1.to_dict(),
         "camera2": None if cam2 is None else cam2.to_dict(),
         "options": opts.to_dict(),
     }
-    result = TwoViewResult(
+    return TwoViewResult(
         inputs=inputs, matches=found, models=models, pose=pose, diagnosis=diagnosis, timings=timings
     )
-    if retry:
-        result = _retry(result, image1, image2, camera1, camera2, matches, expected_pose, opts)
-    return result
 
 
 def _retry(result, image1, image2, camera1, camera2, matches, expected_pose, opts) -> TwoViewResult:
@@ -136,7 +157,10 @@ def _retry(result, image1, image2, camera1, camera2, matches, expected_pose, opt
     second = analyze(
         image1, image2, camera1, camera2, matches=matches, expected_pose=expected_pose, options=opts, **change
     )
-    attempts = (result.diagnosis.summary(changes={}), second.diagnosis.summary(changes=change))
+    # Each side keeps the attempts of its own escalation, if it escalated.
+    attempts = (result.diagnosis.attempts or (result.diagnosis.summary(changes={}),)) + (
+        second.diagnosis.attempts or (second.diagnosis.summary(changes=change),)
+    )
     chosen = second if better(result.diagnosis, second.diagnosis) else result
     return replace(chosen, diagnosis=replace(chosen.diagnosis, attempts=attempts))
 
@@ -160,21 +184,30 @@ def _cameras(camera1, camera2, size1, size2) -> tuple[Camera | None, Camera | No
     return cam1, cam2
 
 
-def _detect_and_match(img1, img2, opts: AnalyzeOptions, timings: dict[str, float]) -> Matches:
+def _detect_and_match(img1, img2, opts: AnalyzeOptions, timings: dict[str, float]):
+    """Matches of the two images and the (width, height) of image 1's working copy."""
     tic = time.perf_counter()
-    features = []
+    features, sizes = [], []
     for image in (img1, img2):
         gray, scale = working_gray(image, opts.max_image_side)
+        sizes.append([int(gray.shape[1]), int(gray.shape[0])])
         features.append(detect(gray, opts.features, opts.max_features, scale=scale))
     timings["detection"] = time.perf_counter() - tic
     tic = time.perf_counter()
     found = match(features[0], features[1], ratio=opts.ratio, cross_check=opts.cross_check, top_k=opts.top_k)
     timings["matching"] = time.perf_counter() - tic
-    return found
+    return found, sizes[0]
+
+
+#: Frames wider than this (long / short side) keep the pixels of a frame of this aspect ratio: an
+#: image's area, not its longer side, sets how much evidence it can give (3:2, the common photo).
+WIDEST_ASPECT = 1.5
 
 
 def working_gray(image: np.ndarray, max_side: int | None) -> tuple[np.ndarray, tuple[float, float]]:
-    """Grayscale once, downscaled (INTER_AREA) so the longer side is at most ``max_side``.
+    """Grayscale once, downscaled (INTER_AREA) so the longer side is at most ``max_side``, or, for a
+    frame wider than ``WIDEST_ASPECT``, so that it keeps the pixels of a ``WIDEST_ASPECT`` frame of
+    that side (KITTI's 1241x376 becomes 761x230 at 512, not 512x155).
 
     Returns the image and its per-axis scale ``(sx, sy)``: rounding each side on its own makes them
     differ (3072x2048 at 1024 px is 1024x683, sy = 683/2048, not 1/3), and one shared factor would
@@ -184,7 +217,10 @@ def working_gray(image: np.ndarray, max_side: int | None) -> tuple[np.ndarray, t
     longer = max(gray.shape)
     if max_side is None or longer <= max_side:
         return gray, (1.0, 1.0)
-    scale = max_side / longer
+    pixels = max_side * max_side / WIDEST_ASPECT
+    scale = max(max_side / longer, float(np.sqrt(pixels / (gray.shape[0] * gray.shape[1]))))
+    if scale >= 1.0:
+        return gray, (1.0, 1.0)
     size = (max(1, round(gray.shape[1] * scale)), max(1, round(gray.shape[0] * scale)))
     resized = cv2.resize(gray, size, interpolation=cv2.INTER_AREA)
     return resized, (size[0] / gray.shape[1], size[1] / gray.shape[0])
@@ -198,6 +234,9 @@ def _fit_models(
     # a keypoint's noise is about a pixel there, whatever the input resolution.
     threshold = opts.threshold_px / found.working_scale
     n = len(found)
+    # Our own matches carry their descriptor distance: sample the closest first (PROSAC). The
+    # caller's matches have none (NaN) and are sampled uniformly, whatever their order.
+    scores = -found.distances if n and np.all(np.isfinite(found.distances)) else None
     kinds = ["F"] + (["E"] if cam1 is not None else []) + (["H"] if opts.fit_homography else [])
     models: dict[str, ModelFit] = {}
     for kind in kinds:
@@ -207,14 +246,14 @@ def _fit_models(
             message = f"{n} matches, at least {needed} needed"
             models[kind] = failed_fit(kind, n, threshold, opts.backend, message)
         elif kind == "F":
-            models[kind] = fit_fundamental(found.pts1, found.pts2, threshold, opts.backend, settings)
+            models[kind] = fit_fundamental(found.pts1, found.pts2, threshold, opts.backend, settings, scores)
         elif kind == "E":
             models[kind] = fit_essential(
-                found.pts1, found.pts2, cam1, cam2, threshold, opts.backend, settings
+                found.pts1, found.pts2, cam1, cam2, threshold, opts.backend, settings, scores
             )
         else:
             models[kind] = fit_homography(
-                found.pts1, found.pts2, threshold * H_THRESHOLD_FACTOR, opts.backend, settings
+                found.pts1, found.pts2, threshold * H_THRESHOLD_FACTOR, opts.backend, settings, scores
             )
     return models
 

@@ -25,7 +25,7 @@ from epipolar.features import Features, detect
 from epipolar.io.images import image_size, load_image
 
 #: Bump when the stored layout or the detection code changes in a way that alters features.
-CACHE_VERSION = 2
+CACHE_VERSION = 3
 
 
 @dataclass(frozen=True)

@@ -125,6 +125,8 @@ def estimate_pose(
     seed: int = 0,
     settings: RansacSettings | None = None,
     min_triangulation_angle_deg: float = 2.0,
+    scores: Any = None,
+    ordered: bool = False,
 ) -> PoseEstimate:
     """Estimate the relative pose of two calibrated views from pixel correspondences.
 
@@ -135,8 +137,9 @@ def estimate_pose(
     (True, (3, 3), (3,), (100,))
 
     Args:
-        pts1, pts2: (N, 2) float pixel (x, y) correspondences in image 1 / image 2, N >= 5; best
-            first when you can (PROSAC samples the first rows first, see ``RansacSettings``).
+        pts1, pts2: (N, 2) float pixel (x, y) correspondences in image 1 / image 2, N >= 5, in any
+            order: without ``scores`` or ``ordered`` the sampling is uniform and the result does not
+            depend on the order of the rows.
         K1: camera of image 1, a ``Camera`` (distortion is removed) or a (3, 3) K.
         K2: camera of image 2; None means the same as ``K1``.
         threshold: inlier threshold on the Sampson distance, px of the images as given.
@@ -144,6 +147,9 @@ def estimate_pose(
         seed: RANSAC seed (ignored when ``settings`` is given); same input and seed, same output.
         settings: full RANSAC settings (confidence, iteration limits, refinement).
         min_triangulation_angle_deg: triangulated inliers under this angle are not ``pose.valid``.
+        scores: optional (N,) quality of each match, higher is better (e.g. minus the descriptor
+            distance): minimal samples are drawn best first (PROSAC, Chum & Matas 2005).
+        ordered: the rows already come best first (the same as ``scores=-arange(N)``).
 
     Returns:
         PoseEstimate with ``R`` (3, 3), ``t`` (3,) ``cam2_from_cam1`` and ``|t| = 1``; ``ok`` False
@@ -151,7 +157,8 @@ def estimate_pose(
 
     Raises:
         InputError: wrong shapes, non-finite values, fewer than 5 points, a bad K, a bad threshold
-            or an unknown backend; the message names the argument.
+            or an unknown backend, ``scores`` not one finite number per match, or both ``scores`` and
+            ``ordered``; the message names the argument.
     """
     pts1, pts2 = check_point_pair(pts1, pts2, min_count=MIN_POINTS["E"])
     camera1 = _camera(K1, "K1")
@@ -159,7 +166,8 @@ def estimate_pose(
     threshold = check_positive(threshold, "threshold")
     get_backend(backend)
     settings = settings or RansacSettings(seed=_seed(seed))
-    fit = fit_essential(pts1, pts2, camera1, camera2, threshold, backend, settings)
+    scores = _scores(scores, ordered, len(pts1))
+    fit = fit_essential(pts1, pts2, camera1, camera2, threshold, backend, settings, scores)
     pose = recover_pose(fit, pts1, pts2, camera1, camera2, min_triangulation_angle_deg)
     if pose is None:
         return PoseEstimate(None, None, fit.inliers, fit, None, False, fit.message or "no model")
@@ -174,6 +182,8 @@ def estimate_fundamental(
     *,
     seed: int = 0,
     settings: RansacSettings | None = None,
+    scores: Any = None,
+    ordered: bool = False,
 ) -> FundamentalEstimate:
     """Estimate the fundamental matrix of two uncalibrated views from pixel correspondences.
 
@@ -186,21 +196,22 @@ def estimate_fundamental(
     Args:
         pts1, pts2: (N, 2) float pixel (x, y) correspondences, N >= 7.
         threshold: inlier threshold on the Sampson distance, px.
-        backend, seed, settings: as in ``estimate_pose``.
+        backend, seed, settings, scores, ordered: as in ``estimate_pose``.
 
     Returns:
         FundamentalEstimate with ``F`` (3, 3), ``x2^T F x1 = 0``; ``ok`` False with the reason when no
         F exists.
 
     Raises:
-        InputError: wrong shapes, non-finite values, fewer than 7 points, a bad threshold or an
-            unknown backend.
+        InputError: wrong shapes, non-finite values, fewer than 7 points, a bad threshold, an
+            unknown backend or bad ``scores`` / ``ordered``.
     """
     pts1, pts2 = check_point_pair(pts1, pts2, min_count=MIN_POINTS["F"])
     threshold = check_positive(threshold, "threshold")
     get_backend(backend)
     settings = settings or RansacSettings(seed=_seed(seed))
-    fit = fit_fundamental(pts1, pts2, threshold, backend, settings)
+    scores = _scores(scores, ordered, len(pts1))
+    fit = fit_fundamental(pts1, pts2, threshold, backend, settings, scores)
     if not fit.ok:
         return FundamentalEstimate(None, fit.inliers, fit, False, fit.message or "no model")
     return FundamentalEstimate(fit.matrix, fit.inliers, fit, True, "", _warnings(fit, None))
@@ -238,6 +249,14 @@ def _camera(value: Any, name: str) -> Camera:
     if value is None:
         raise InputError(f"{name}: expected a Camera or a (3, 3) K, got None")
     return as_camera(value, name)
+
+
+def _scores(scores: Any, ordered: Any, n: int) -> Any:
+    if not isinstance(ordered, (bool, np.bool_)):
+        raise InputError(f"ordered: expected True or False, got {ordered!r}")
+    if ordered and scores is not None:
+        raise InputError("scores, ordered: give one or the other, not both")
+    return -np.arange(n, dtype=np.float64) if ordered else scores
 
 
 def _seed(seed: Any) -> int:

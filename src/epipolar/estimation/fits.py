@@ -12,6 +12,7 @@ is kept when its truncated squared residual (the MSAC score) is no worse.
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import numpy as np
 
@@ -79,7 +80,12 @@ def failed_fit(
 
 
 def fit_fundamental(
-    pts1, pts2, threshold: float = 1.0, backend: str | None = None, settings: RansacSettings | None = None
+    pts1,
+    pts2,
+    threshold: float = 1.0,
+    backend: str | None = None,
+    settings: RansacSettings | None = None,
+    scores=None,
 ) -> ModelFit:
     """Estimate the fundamental matrix robustly.
 
@@ -87,7 +93,10 @@ def fit_fundamental(
         pts1, pts2: (N, 2) pixel (x, y) correspondences, N >= 7.
         threshold: inlier threshold on the Sampson distance, px.
         backend: a key of ``epipolar.estimation.backends.BACKENDS`` (None = default).
-        settings: seed, confidence, iteration limit.
+        settings: seed, confidence, iteration limits (``RansacSettings``).
+        scores: optional (N,) per-match quality, higher is better (e.g. minus the descriptor
+            distance): minimal samples are then drawn best first (PROSAC). None samples uniformly,
+            so the model does not depend on the order of the rows.
 
     Returns:
         ModelFit of kind "F" with ``x2^T F x1 = 0``; ``ok`` False (and a message) when the points
@@ -100,8 +109,8 @@ def fit_fundamental(
     if problem:
         return failed_fit("F", len(pts1), threshold, engine.name, problem)
     start = time.perf_counter()
-    settings = settings or RansacSettings()
-    raw = engine.fundamental(pts1, pts2, threshold, settings)
+    order, settings = sampling(scores, pts1, pts2, settings)
+    raw = engine.fundamental(pts1[order], pts2[order], threshold, settings)
 
     def polish(F, R, t, inliers):
         refined = refine.refine_fundamental(F, pts1[inliers], pts2[inliers])
@@ -128,6 +137,7 @@ def fit_essential(
     threshold: float = 1.0,
     backend: str | None = None,
     settings: RansacSettings | None = None,
+    scores=None,
 ) -> ModelFit:
     """Estimate the essential matrix robustly from pixel points and two calibrated cameras.
 
@@ -138,6 +148,7 @@ def fit_essential(
         pts1, pts2: (N, 2) pixel (x, y) correspondences in the (distorted) input images, N >= 5.
         camera1, camera2: the cameras of image 1 and image 2.
         threshold: inlier threshold on the Sampson distance, px.
+        backend, settings, scores: as in ``fit_fundamental``.
 
     Returns:
         ModelFit of kind "E" with ``x2n^T E x1n = 0`` on normalized coordinates; R, t filled when
@@ -153,8 +164,8 @@ def fit_essential(
     K1, K2 = _skew_free(camera1), _skew_free(camera2)
     und1 = to_homogeneous(camera1.normalize(pts1)) @ K1[:2].T
     und2 = to_homogeneous(camera2.normalize(pts2)) @ K2[:2].T
-    settings = settings or RansacSettings()
-    raw = engine.essential(und1, und2, K1, K2, threshold, settings)
+    order, settings = sampling(scores, pts1, pts2, settings)
+    raw = engine.essential(und1[order], und2[order], K1, K2, threshold, settings)
 
     def polish(E, R, t, inliers):
         pose = refine.refine_pose(E, R, t, und1[inliers], und2[inliers], K1, K2)
@@ -174,7 +185,12 @@ def fit_essential(
 
 
 def fit_homography(
-    pts1, pts2, threshold: float = 1.0, backend: str | None = None, settings: RansacSettings | None = None
+    pts1,
+    pts2,
+    threshold: float = 1.0,
+    backend: str | None = None,
+    settings: RansacSettings | None = None,
+    scores=None,
 ) -> ModelFit:
     """Estimate a homography ``x2 ~ H x1`` robustly.
 
@@ -182,6 +198,7 @@ def fit_homography(
         pts1, pts2: (N, 2) pixel correspondences, N >= 4.
         threshold: inlier threshold on the homography Sampson distance (the 4D geometric distance of
             the pair to H, px).
+        backend, settings, scores: as in ``fit_fundamental``.
 
     Returns:
         ModelFit of kind "H"; residuals are homography Sampson distances in px.
@@ -195,8 +212,8 @@ def fit_homography(
     start = time.perf_counter()
     # Backends threshold the one-image transfer error, about sqrt(2) times the 4D distance when the
     # noise is shared by both images; give them that much so they keep every point we would accept.
-    settings = settings or RansacSettings()
-    raw = engine.homography(pts1, pts2, threshold * np.sqrt(2.0), settings)
+    order, settings = sampling(scores, pts1, pts2, settings)
+    raw = engine.homography(pts1[order], pts2[order], threshold * np.sqrt(2.0), settings)
 
     def polish(H, R, t, inliers):
         refined = refine.refine_homography(H, pts1[inliers], pts2[inliers])
@@ -213,6 +230,40 @@ def fit_homography(
         lambda M: homography_sampson_distance(M, pts1, pts2),
         polish if settings.refine else None,
     )
+
+
+def sampling(
+    scores, pts1: np.ndarray, pts2: np.ndarray, settings: RansacSettings | None
+) -> tuple[np.ndarray, RansacSettings]:
+    """The row order handed to a backend and the settings to sample it with.
+
+    The backend always sees the rows in a canonical order, so its model does not depend on the
+    order the caller gave them in: with ``scores`` (higher is better) best first, with PROSAC
+    switched on; without, sorted by their coordinates, sampled as ``settings.progressive`` says
+    (uniformly by default: coordinate order says nothing about quality). Ties in the score keep the
+    coordinate order. The fits score the models on the caller's rows, so the order never reaches
+    the result.
+
+    Raises:
+        InputError: ``scores`` not (N,) finite numbers.
+    """
+    settings = settings or RansacSettings()
+    keys = (pts2[:, 1], pts2[:, 0], pts1[:, 1], pts1[:, 0])
+    if scores is None:
+        return np.lexsort(keys), settings
+    n = pts1.shape[0]
+    values = np.asarray(scores, dtype=np.float64) if _numeric(scores) else None
+    if values is None or values.shape != (n,) or not np.all(np.isfinite(values)):
+        found = getattr(scores, "shape", type(scores).__name__)
+        raise InputError(f"scores: expected ({n},) finite numbers (one per match), got {found}")
+    return np.lexsort((*keys, -values)), replace(settings, progressive=True)
+
+
+def _numeric(values) -> bool:
+    try:
+        return np.asarray(values).dtype.kind in "biuf"
+    except (TypeError, ValueError):
+        return False
 
 
 def degeneracy(pts1: np.ndarray, pts2: np.ndarray) -> str:

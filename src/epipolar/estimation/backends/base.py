@@ -7,40 +7,61 @@ from typing import Protocol
 
 import numpy as np
 
+#: Stopping rule of the robust fits: at least this many iterations, and this multiple of the textbook
+#: adaptive count. Chosen on fountain-P11, entry-P10 and KITTI together (benchmarks/pose.py, table
+#: "stopping"); see RansacSettings.
+MIN_ITERATIONS = 100
+TRIALS_MULTIPLIER = 3.0
+#: PoseLib's own cap: entry-P10 has pairs (repeated stone, ~22 % inliers) that need 50000 uniform
+#: samples at 0.9999 with the multiplier; a lower cap stopped short of the right model there.
+MAX_ITERATIONS = 100000
+
 
 @dataclass(frozen=True)
 class RansacSettings:
     """Settings every backend understands.
 
     Attributes:
-        seed: random seed; the same seed and input give the same model.
-        confidence: RANSAC success probability.
-        max_iterations: upper bound on RANSAC iterations.
-        min_iterations: lower bound on RANSAC iterations. 0 lets the adaptive stopping rule end the
-            search as soon as ``confidence`` is reached. PoseLib's own default of 1000 costs 8-10x
-            the time at the same AUC on both pose sets of benchmarks/pose.py (LO-RANSAC's local
-            optimization finds the model long before the 1000th sample).
-        trials_multiplier: PoseLib multiplies the adaptive number of iterations by this (its default
-            is 3); 1 is the textbook stopping rule at ``confidence``.
-        progressive: PROSAC sampling (Chum & Matas 2005) in PoseLib: minimal samples are drawn from
-            the first matches first, so matches should come best first, as ``features.match`` returns
-            them (by descriptor distance); in any other order it is close to uniform sampling.
-            Measured on analyze's own matches (SIFT 2000, 512 px), AUC@5 over seeds 0-4 (mean):
-            uniform x3 95.8, x2 95.1 (93.0-96.4), x1 93.8 on fountain; PROSAC x2 95.6, x1 95.4
-            (95.1-95.7), and 92.7-93.0 on KITTI for all. On the fixed SIFT 4000 matches all of them
-            equal PoseLib's defaults except uniform x1 (-0.1 on KITTI). PROSAC x1 is the fastest.
+        seed: random seed in [0, 2**31 - 1]; the same seed and input give the same model.
+        confidence: RANSAC success probability, in (0, 1).
+        max_iterations: upper bound on RANSAC iterations (>= 1).
+        min_iterations: lower bound on RANSAC iterations (>= 0; capped by ``max_iterations``).
+        trials_multiplier: the adaptive number of iterations (the textbook rule at ``confidence``) is
+            multiplied by this (>= 1). The textbook rule assumes every all-inlier sample gives the
+            right model; noisy minimal samples often do not (Chum et al. 2003), so PoseLib's default
+            is 3. The default and ``min_iterations`` were chosen on all shared pose sets together,
+            with the matches in their own and in random order (docs/benchmarks.md, stopping rule).
+        progressive: PROSAC sampling (Chum & Matas 2005): minimal samples are drawn from the first
+            rows first. Only right when the rows come best first: the fits set it themselves when the
+            caller gives a per-match score (``scores``), and sample uniformly otherwise, so that the
+            result does not depend on the order of the matches (docs/conventions.md).
         refine: polish every model with a non-linear refinement on its inliers (PoseLib's
             ``refine_relative_pose`` / ``refine_fundamental`` / ``refine_homography``) when the
             backend does not do it itself (OpenCV).
+
+    Raises:
+        OptionError: a field out of its range or of the wrong type, naming the field.
     """
 
     seed: int = 0
     confidence: float = 0.9999
-    max_iterations: int = 10000
-    min_iterations: int = 0
-    trials_multiplier: float = 1.0
-    progressive: bool = True
+    max_iterations: int = MAX_ITERATIONS
+    min_iterations: int = MIN_ITERATIONS
+    trials_multiplier: float = TRIALS_MULTIPLIER
+    progressive: bool = False
     refine: bool = True
+
+    def __post_init__(self) -> None:
+        # Imported here: epipolar.config imports the backends registry lazily, and so must we.
+        from epipolar.config import MAX_SEED, _flag, _integer, _real
+
+        _integer(self, "seed", minimum=0, maximum=MAX_SEED)
+        _real(self, "confidence", 0.0, 1.0, False, False, "a probability in (0, 1)")
+        _integer(self, "max_iterations", minimum=1)
+        _integer(self, "min_iterations", minimum=0)
+        _real(self, "trials_multiplier", 1.0, 1e3, True, True, "a number in [1, 1000]")
+        _flag(self, "progressive")
+        _flag(self, "refine")
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,204 @@
+"""The resolution policy of ``analyze``: start coarse, look again finer when the evidence is thin.
+
+The first attempt detects on the working copy of ``AnalyzeOptions.max_image_side``
+(``twoview.working_gray``). When a check that resolution can fix fails, or passes or fails within the
+noise of its own measurement ("near its bound", see ``near_bound``), the pair is analyzed again with
+twice the working side and twice the features, up to ``MAX_ESCALATIONS`` times or full resolution.
+When the pair escalated, every attempt is recorded in ``diagnosis.attempts`` (working side and
+size, features, verdict, inliers, seconds, triggers, which one was chosen); the result returned is the best-supported
+attempt (``best_supported``), not simply the last. Everything here is deterministic: the same pair
+and options give the same attempts.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import replace
+from typing import Any
+
+from epipolar.config import AnalyzeOptions
+from epipolar.results import Reason, TwoViewResult
+
+#: At most this many finer attempts after the first (512 -> 1024 -> 2048 px at the defaults).
+MAX_ESCALATIONS = 2
+#: Each finer attempt doubles the working side (4x the pixels) and the feature budget.
+SIDE_FACTOR = 2
+#: A value is near its bound when it lies within this many standard deviations of its own
+#: measurement noise (the usual 3-sigma band: a check that would flip under that noise is undecided).
+SIGMAS = 3.0
+#: The most features an attempt asks for.
+MAX_FEATURES = 32000
+
+#: Checks whose answer more evidence can change: counts and ratios of matches (a finer image gives
+#: more and better-localized features), and angles measured in working pixels (a finer image
+#: measures them with less noise). Failures of other checks (motion, watermark, viewpoint, units,
+#: a prior, second motion, calibration) belong to the scene or the inputs, and do not escalate.
+COUNTS = {"enough_matches", "enough_inliers"}
+RATIOS = {"inlier_ratio", "homography"}
+ANGLES = {"parallax", "rotation_only", "pose_uncertainty"}
+#: Failed outright, these always escalate: nothing was found to judge (matching failed).
+NOTHING_FOUND = {"enough_matches", "model_found", "matching"}
+#: Configurations that say the evidence was missing rather than the scene wrong.
+THIN_CONFIGURATIONS = {"insufficient", "no_overlap", "matching_failed"}
+
+
+def triggers(result: TwoViewResult) -> list[str]:
+    """Why a finer attempt could change this result: one ``"check: why"`` line per trigger.
+
+    Unknown check names (new checks) never trigger; a check without a value or bound only triggers
+    when it failed and is in ``NOTHING_FOUND``.
+    """
+    diagnosis = result.diagnosis
+    out = []
+    if diagnosis.configuration in THIN_CONFIGURATIONS:
+        out.append(f"configuration: {diagnosis.configuration}")
+    for reason in diagnosis.reasons:
+        if reason.passed is None:
+            continue
+        if reason.passed is False and reason.check in NOTHING_FOUND:
+            out.append(f"{reason.check}: failed")
+            continue
+        margin = near_bound(reason, result)
+        if margin is not None:
+            state = "failed" if reason.passed is False else "passed"
+            out.append(f"{reason.check}: {state} within {margin}")
+    return list(dict.fromkeys(out))
+
+
+def near_bound(reason: Reason, result: TwoViewResult) -> str | None:
+    """The noise band (as text) a check's value lies in around its bound, or None when clear of it.
+
+    - counts (matches, inliers) vary like a Poisson count: sd = sqrt(bound), the inlier bound being
+      at least ``weak_inliers``; a failed count always escalates (more features give more);
+    - ratios (inlier ratio, H inliers / F inliers) like a binomial share of their denominator n:
+      sd = sqrt(b (1 - b) / n);
+    - angles are measured from points localized to about one working pixel in each image, so their
+      noise is sqrt(2) working pixels seen from the focal length: sd = sqrt(2) * threshold_px / f
+      in radians (``threshold_px`` in input pixels, f the mean input focal length). The pose
+      uncertainty is a standard deviation itself: near when SIGMAS times it reaches the bound.
+    """
+    value, bound = reason.value, reason.threshold
+    if not _number(value) or not _number(bound):
+        return None
+    check, metrics = reason.check, result.diagnosis.metrics
+    if check in COUNTS:
+        if reason.passed is False:
+            return "any count (failed)"
+        # Fewer inliers than the diagnosis' "weak" count is thin evidence even when another check
+        # (the pose uncertainty) is left to judge them.
+        if check == "enough_inliers":
+            bound = max(bound, result.inputs["options"]["diagnosis"]["weak_inliers"])
+        sd = math.sqrt(bound)
+        return f"{SIGMAS:g} sd = {SIGMAS * sd:.1f} of {bound:g}" if value - bound < SIGMAS * sd else None
+    if check in RATIOS:
+        n = metrics.get("num_matches") if check == "inlier_ratio" else metrics.get("num_inliers")
+        if not _number(n) or n <= 0:
+            return None
+        sd = math.sqrt(max(bound * (1.0 - bound), 0.0) / n)
+        return f"{SIGMAS:g} sd = {SIGMAS * sd:.3f} of {bound:g}" if abs(value - bound) < SIGMAS * sd else None
+    if check in ANGLES:
+        noise = _angular_noise_rad(result)
+        if noise is None:
+            return None
+        if check == "pose_uncertainty":
+            return f"{SIGMAS:g} x its sd of {bound:g} deg" if SIGMAS * value >= bound else None
+        sd = noise if check == "rotation_only" else math.degrees(noise)
+        return f"{SIGMAS:g} sd = {SIGMAS * sd:.3g} of {bound:g}" if abs(value - bound) < SIGMAS * sd else None
+    return None
+
+
+def _angular_noise_rad(result: TwoViewResult) -> float | None:
+    """sqrt(2) working pixels as an angle (rad): the noise of one triangulation angle."""
+    fit = result.models.get("E")
+    if fit is None or result.inputs.get("camera1") is None:
+        return None
+    K1 = result.inputs["camera1"]["K"]
+    K2 = result.inputs["camera2"]["K"]
+    focal = (K1[0][0] + K1[1][1] + K2[0][0] + K2[1][1]) / 4.0
+    return math.sqrt(2.0) * fit.threshold_px / focal if focal > 0 else None
+
+
+def _number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def finer(opts: AnalyzeOptions, sizes: tuple[tuple[int, int], ...]) -> AnalyzeOptions | None:
+    """The options of the next finer attempt, or None when the last one was at full resolution."""
+    longest = max(max(size) for size in sizes)
+    if opts.max_image_side is None or opts.max_image_side >= longest:
+        return None
+    side = opts.max_image_side * SIDE_FACTOR
+    return replace(
+        opts,
+        max_image_side=None if side >= longest else side,
+        max_features=min(opts.max_features * SIDE_FACTOR, MAX_FEATURES),
+    )
+
+
+def support(result: TwoViewResult) -> int:
+    """How much evidence an attempt has: the inliers of its primary model (E when calibrated, else F)."""
+    n = result.diagnosis.metrics.get("num_inliers")
+    return int(n) if _number(n) else 0
+
+
+def best_supported(results: list[TwoViewResult]) -> int:
+    """Index of the attempt with the most inliers; a tie goes to the finer attempt.
+
+    Support, not the verdict, decides: a finer attempt that finds more evidence and a problem wins
+    over a coarse one that looked fine on less; a finer attempt that found less (blur, texture only
+    visible coarse) loses to the coarse one.
+    """
+    return max(range(len(results)), key=lambda i: (support(results[i]), i))
+
+
+def escalate(
+    first: TwoViewResult,
+    opts: AnalyzeOptions,
+    sizes: tuple[tuple[int, int], ...],
+    attempt: Callable[[AnalyzeOptions], TwoViewResult],
+) -> TwoViewResult:
+    """Run finer attempts while a trigger fires; return the best-supported one with every attempt.
+
+    Args:
+        first: the result of the first attempt (options ``opts``).
+        opts: its options.
+        sizes: (width, height) of the input images.
+        attempt: runs one attempt with other options on the images already loaded.
+    """
+    results, reasons = [first], [triggers(first)]
+    current = opts
+    while reasons[-1] and len(results) <= MAX_ESCALATIONS:
+        current = finer(current, sizes)
+        if current is None:
+            break
+        results.append(attempt(current))
+        reasons.append(triggers(results[-1]))
+    if len(results) == 1:
+        return first
+    chosen = best_supported(results)
+    attempts = tuple(
+        _summary(result, why, i == chosen) for i, (result, why) in enumerate(zip(results, reasons, strict=True))
+    )
+    picked = results[chosen]
+    timings = dict(picked.timings)
+    timings["total"] = sum(r.timings.get("total", 0.0) for r in results)
+    return replace(picked, diagnosis=replace(picked.diagnosis, attempts=attempts), timings=timings)
+
+
+def _summary(result: TwoViewResult, why: list[str], chosen: bool) -> dict[str, Any]:
+    opts = result.inputs["options"]
+    out = result.diagnosis.summary(
+        changes={"max_image_side": opts["max_image_side"], "max_features": opts["max_features"]}
+    )
+    out.update(
+        {
+            "working_size": result.inputs.get("working_size"),
+            "num_matches": len(result.matches),
+            "num_inliers": support(result),
+            "seconds": result.timings.get("total"),
+            "escalate_because": why,
+            "chosen": chosen,
+        }
+    )
+    return out
