@@ -183,12 +183,44 @@ def target_lines(name: str, summary: dict) -> list[str]:
     ]
 
 
+def sequence_check(root: Path) -> None:
+    """``select_initial_pairs`` on KITTI sequence 1 (defaults): every chosen pair's error against GT.
+
+    The sequence runs through the batch runner (cached features, no escalation); a chosen pair's
+    pose is the one ``analyze(..., escalate=False)`` finds on the same frames (the same working copy,
+    features and matches as the batch).
+    """
+    import tempfile
+
+    from epipolar.batch.sequence import select_initial_pairs
+    from epipolar.bench.datasets import _pair, kitti_images
+
+    images = kitti_images(root)
+    by_name = {image.path.name: image for image in images}
+    with tempfile.TemporaryDirectory() as work:
+        chosen, without, _ = select_initial_pairs(images[0].path.parent, images[0].camera, work, workers=1)
+    errors = []
+    for entry in chosen:
+        pair = _pair(by_name[entry["reference"]], by_name[entry["frame"]])
+        result = analyze(pair.image1, pair.image2, pair.camera1, pair.camera2, escalate=False)
+        errors.append(pose_error_deg(result.pose.R, result.pose.t, pair.R, pair.t))
+    errors_a = np.array(errors)
+    over = int(np.count_nonzero(errors_a > GOOD_DEG))
+    print(
+        f"- sequence on kitti1 ({len(images)} frames): {len(chosen)} initialization pairs chosen (all reliable), "
+        f"{len(without)} references without one; error median {np.median(errors_a):.2f} deg, "
+        f"max {np.max(errors_a):.2f} deg; chosen pairs > {GOOD_DEG:g} deg: {over} "
+        f"({'met' if over == 0 else 'NOT met'})"
+    )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--data", type=Path, default=DEFAULT_DATA)
     names = ["fountain", "entry-P10", "kitti1"]
     parser.add_argument("--sets", nargs="+", default=names, choices=names)
     parser.add_argument("--records", type=Path, help="write every pair's result here (JSON lines)")
+    parser.add_argument("--sequence", action="store_true", help="also check `sequence` on KITTI")
     args = parser.parse_args()
     loaders = {
         "fountain": lambda: strecha_pairs(args.data / "pose" / "strecha_fountain-P11"),
@@ -203,6 +235,8 @@ def main() -> None:
     print()
     for line in lines:
         print(f"- {line}")
+    if args.sequence:
+        sequence_check(args.data / "pose" / "kitti_odometry_seq1")
     if args.records:
         args.records.write_text("".join(json.dumps(r) + "\n" for r in records))
 

@@ -295,3 +295,37 @@ def test_bad_intrinsics_raise_input_error_naming_K(K):
         epipolar.estimate_pose(scene.pts1, scene.pts2, K, scene.K2)
     with pytest.raises(InputError, match="K2"):
         epipolar.estimate_pose(scene.pts1, scene.pts2, scene.K1, K)
+
+
+# ------------------------------------------------------------------------------------------------
+# The order of the matches (issue 12): the same matches in any order give the same verdict and pose
+
+
+def _analyze_matches(scene, pts1, pts2, calibrated):
+    from epipolar import analyze
+
+    blank = np.zeros((scene.image_size[1], scene.image_size[0]), dtype=np.uint8)
+    K1, K2 = (scene.K1, scene.K2) if calibrated else (None, None)
+    return analyze(blank, blank, K1, K2, matches=(pts1, pts2))
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    seed=scene_seeds,
+    order_seed=scene_seeds,
+    outliers=st.floats(min_value=0.0, max_value=0.5),
+    planar=st.booleans(),
+    calibrated=st.booleans(),
+)
+def test_permuting_the_matches_changes_no_verdict_and_no_pose(seed, order_seed, outliers, planar, calibrated):
+    scene = make_scene(seed, n_points=150, noise_px=0.5, outlier_ratio=outliers, planar=planar)
+    order = np.random.default_rng(order_seed).permutation(len(scene.pts1))
+    a = _analyze_matches(scene, scene.pts1, scene.pts2, calibrated)
+    b = _analyze_matches(scene, scene.pts1[order], scene.pts2[order], calibrated)
+    assert (a.verdict, a.diagnosis.configuration) == (b.verdict, b.diagnosis.configuration)
+    assert [r.check for r in a.diagnosis.failed] == [r.check for r in b.diagnosis.failed]
+    for kind, fit in a.models.items():
+        assert np.array_equal(fit.inliers[order], b.models[kind].inliers), kind
+    if a.pose is not None:
+        # Well under the 0.5 px noise: the same model, up to floating-point summation order.
+        assert gpose.pose_error_deg(a.pose.R, a.pose.t, b.pose.R, b.pose.t) < 1e-6

@@ -272,3 +272,42 @@ def test_user_matches_in_any_order_give_the_same_verdict_and_pose(rendered_pair)
     assert a.verdict == b.verdict and a.diagnosis.configuration == b.diagnosis.configuration
     assert [r.check for r in a.diagnosis.failed] == [r.check for r in b.diagnosis.failed]
     assert pose_error_deg(a.pose.R, a.pose.t, b.pose.R, b.pose.t) < 1e-9
+
+
+@pytest.mark.parametrize("scene", ["biscuitbook", "breadcube", "game", "napiera"])
+def test_adelaide_correspondences_give_one_verdict_in_any_order(shared_data, scene):
+    from scipy.io import loadmat
+
+    path = shared_data / "multimotion" / "adelaide_rmf" / f"{scene}.mat"
+    if not path.exists():
+        pytest.skip(f"{path} not available")
+    data = loadmat(path)
+    img1, img2 = (np.ascontiguousarray(data[k][..., ::-1]) for k in ("img1", "img2"))  # RGB -> BGR
+    pts = np.asarray(data["data"], dtype=np.float64)
+    pts1, pts2 = pts[0:2].T, pts[3:5].T
+    seen = set()
+    for k in range(4):
+        order = np.arange(len(pts1)) if k == 0 else np.random.default_rng(k).permutation(len(pts1))
+        result = analyze(img1, img2, matches=(pts1[order], pts2[order]))
+        failed = tuple(r.check for r in result.diagnosis.failed)
+        seen.add((result.verdict, result.diagnosis.configuration, failed))
+    assert len(seen) == 1, seen
+
+
+def test_cli_no_escalate_keeps_one_attempt(tmp_path, rendered_pair):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    cv2.imwrite(str(tmp_path / "a.png"), rendered_pair.image1)
+    cv2.imwrite(str(tmp_path / "b.png"), rendered_pair.image2)
+    K = rendered_pair.K
+    exe = Path(sys.executable).parent / "epipolar"
+    args = [str(exe), "analyze", str(tmp_path / "a.png"), str(tmp_path / "b.png"), "--quiet"]
+    args += ["--K", f"{K[0, 0]},{K[1, 1]},{K[0, 2]},{K[1, 2]}", "--max-features", "60", "--max-image-side", "128"]
+    attempts = []
+    for flag, name in (("--escalate", "on.json"), ("--no-escalate", "off.json")):
+        done = subprocess.run([*args, flag, "--json", str(tmp_path / name)], capture_output=True, text=True)
+        assert done.returncode in (0, 1), done.stderr
+        attempts.append(json.loads((tmp_path / name).read_text())["diagnosis"]["attempts"])
+    assert len(attempts[0]) >= 2 and attempts[1] == []

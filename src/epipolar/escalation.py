@@ -20,8 +20,9 @@ from typing import Any
 from epipolar.config import AnalyzeOptions
 from epipolar.results import Reason, TwoViewResult
 
-#: At most this many finer attempts after the first (512 -> 1024 -> 2048 px at the defaults).
-MAX_ESCALATIONS = 2
+#: At most this many finer attempts after the first (512 -> 1024 px at the defaults): each costs about
+#: four times the first (SIFT works on the pixels, and doubles the image for its first octave).
+MAX_ESCALATIONS = 1
 #: Each finer attempt doubles the working side (4x the pixels) and the feature budget.
 SIDE_FACTOR = 2
 #: A value is near its bound when it lies within this many standard deviations of its own

@@ -220,6 +220,13 @@ MaxSideOption = Annotated[
 ]
 RatioOption = Annotated[float | None, typer.Option(help="Lowe ratio-test bound (default 0.8).")]
 CrossCheckOption = Annotated[bool, typer.Option(help="Keep only mutual nearest-neighbour matches.")]
+EscalateOption = Annotated[
+    bool,
+    typer.Option(
+        "--escalate/--no-escalate",
+        help="When the evidence is thin, look again at twice the working side and features.",
+    ),
+]
 TopKOption = Annotated[int | None, typer.Option(help="Keep at most K best matches before RANSAC.")]
 ThresholdOption = Annotated[float | None, typer.Option(help="Inlier threshold, px.")]
 BackendOption = Annotated[BackendName | None, typer.Option(help="Robust estimator.")]

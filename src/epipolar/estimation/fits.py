@@ -17,6 +17,7 @@ from dataclasses import replace
 import numpy as np
 
 from epipolar.camera import Camera
+from epipolar.config import MAX_SEED
 from epipolar.errors import InputError
 from epipolar.estimation import refine
 from epipolar.estimation.backends import BACKENDS, DEFAULT_BACKEND, Backend, RansacSettings, RawFit
@@ -41,6 +42,13 @@ MIN_POINTS = {"E": 5, "F": 7, "H": 4}
 #: 0.73-0.76; at 2.0 planar / rotation-only pairs (graf, box, Suzanne) read 0.85-1.02 and 3D scenes
 #: (Motorcycle, fountain) 0.49-0.76, with ORB and SIFT. The diagnosis benchmark is where this is to be tuned.
 H_THRESHOLD_FACTOR = 2.0
+
+#: Independent runs of the F estimator on uniformly sampled matches; the one with the lowest MSAC
+#: cost is kept. On a dominant plane (kusvod2's kampa, castle) one USAC_ACCURATE run settles on a
+#: plane-plus-outliers F for some seeds (median epipolar error of the verified points up to 5 px
+#: against 0.4-0.5), and always with a higher MSAC cost than the right F (benchmarks/pose.py,
+#: fundamental table): the cost tells them apart, so a few restarts pick the right one.
+F_RUNS = 3
 
 #: Singular-value ratio of the centred points below which they lie on one line (exact collinear
 #: input gives ~1e-16; real matches spread over an image give > 1e-2).
@@ -109,24 +117,32 @@ def fit_fundamental(
     if problem:
         return failed_fit("F", len(pts1), threshold, engine.name, problem)
     start = time.perf_counter()
-    order, settings = sampling(scores, pts1, pts2, settings)
-    raw = engine.fundamental(pts1[order], pts2[order], threshold, settings)
+    settings = settings or RansacSettings()
 
     def polish(F, R, t, inliers):
         refined = refine.refine_fundamental(F, pts1[inliers], pts2[inliers])
         return None if refined is None else (refined, None, None)
 
-    return _score(
-        raw,
-        "F",
-        pts1,
-        pts2,
-        threshold,
-        engine.name,
-        start,
-        lambda M: sampson_distance(M, pts1, pts2),
-        polish if settings.refine else None,
-    )
+    best = None
+    # F_RUNS independent runs (seeds settings.seed, +1, ...), the lowest MSAC cost kept.
+    for k in range(1 if scores is not None else F_RUNS):
+        run_settings = replace(settings, seed=(settings.seed + k) % (MAX_SEED + 1))
+        order, run_settings = sampling(scores, pts1, pts2, run_settings)
+        raw = engine.fundamental(pts1[order], pts2[order], threshold, run_settings)
+        fit = _score(
+            raw,
+            "F",
+            pts1,
+            pts2,
+            threshold,
+            engine.name,
+            start,
+            lambda M: sampson_distance(M, pts1, pts2),
+            polish if settings.refine else None,
+        )
+        if best is None or (fit.ok and (not best.ok or _msac(fit.residuals, threshold) < _msac(best.residuals, threshold))):
+            best = fit
+    return replace(best, seconds=time.perf_counter() - start)
 
 
 def fit_essential(
@@ -239,8 +255,8 @@ def sampling(
 
     The backend always sees the rows in a canonical order, so its model does not depend on the
     order the caller gave them in: with ``scores`` (higher is better) best first, with PROSAC
-    switched on; without, sorted by their coordinates, sampled as ``settings.progressive`` says
-    (uniformly by default: coordinate order says nothing about quality). Ties in the score keep the
+    switched on; without, sorted by their coordinates and shuffled by ``settings.seed``, sampled as
+    ``settings.progressive`` says (uniformly by default). Ties in the score keep the
     coordinate order. The fits score the models on the caller's rows, so the order never reaches
     the result.
 
@@ -250,7 +266,10 @@ def sampling(
     settings = settings or RansacSettings()
     keys = (pts2[:, 1], pts2[:, 0], pts1[:, 1], pts1[:, 0])
     if scores is None:
-        return np.lexsort(keys), settings
+        # Then shuffled by the seed: OpenCV's USAC draws from its own fixed generator, so the seed
+        # reaches its samples only through the order; PoseLib's uniform sampler does not care.
+        shuffle = np.random.default_rng(settings.seed).permutation(pts1.shape[0])
+        return np.lexsort(keys)[shuffle], settings
     n = pts1.shape[0]
     values = np.asarray(scores, dtype=np.float64) if _numeric(scores) else None
     if values is None or values.shape != (n,) or not np.all(np.isfinite(values)):

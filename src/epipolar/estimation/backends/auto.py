@@ -1,7 +1,8 @@
 """The default backend: for each model the estimator that measured best in benchmarks/pose.py.
 
-- E: PoseLib's LO-RANSAC (``estimate_relative_pose``) with adaptive stopping: AUC@5 equal to PoseLib
-  with its defaults on fountain and KITTI (fixed SIFT matches) at about a fifth of the time.
+- E: PoseLib's LO-RANSAC (``estimate_relative_pose``) with the stopping rule of ``RansacSettings``
+  (uniform sampling unless the matches come with a score): PoseLib's accuracy with its defaults on
+  every shared pose set (fixed SIFT matches) in a fraction of its time (docs/benchmarks.md).
 - F: OpenCV USAC_ACCURATE (its degeneracy test catches a dominant plane) polished with PoseLib's
   refinement: median epipolar distance of kusvod2's verified points 0.52 px against PoseLib's
   0.74 px (PoseLib settles on a plane-plus-outliers F on ``kampa``), in less time.
