@@ -115,7 +115,10 @@ def _run_one(pair: PosePair, options: dict | None) -> dict:
 
 
 def run_set(
-    name: str, pairs: list[PosePair], methods: dict[str, dict | None] | None = None, records: list | None = None
+    name: str,
+    pairs: list[PosePair],
+    methods: dict[str, dict | None] | None = None,
+    records: list | None = None,
 ) -> dict:
     """Print one row per method (methods run in turn on each pair so machine load hits them alike).
 
@@ -169,12 +172,17 @@ def target_lines(name: str, summary: dict) -> list[str]:
     """One line per target: the measured value and met / NOT met."""
     ours, guide = summary[DEFAULTS], summary[GUIDE]
     ratio = ours["seconds"] / guide["seconds"]
+    cpu = ours["cpu"] / guide["cpu"]
     checks = [
-        ("precision of reliable >= 0.98", ours["precision"], (ours["precision"] or 0) >= TARGETS["precision"]),
+        (
+            "precision of reliable >= 0.98",
+            ours["precision"],
+            (ours["precision"] or 0) >= TARGETS["precision"],
+        ),
         (f"no reliable pair > {WRONG_DEG:g} deg", ours["wrong"], ours["wrong"] == 0),
         ("recall >= 0.90", ours["recall"], (ours["recall"] or 0) >= TARGETS["recall"]),
         ("AUC@5 >= 92", round(ours["auc"][0], 1), ours["auc"][0] >= TARGETS["auc5"]),
-        ("time <= 1.5x the guide's (wall)", f"{ratio:.2f}x", ratio <= TARGETS["time"]),
+        ("time <= 1.5x the guide's (wall)", f"{ratio:.2f}x (CPU {cpu:.2f}x)", ratio <= TARGETS["time"]),
     ]
     return [
         f"{name}: {what}: {value if not isinstance(value, float) else f'{value:.2f}'} "
@@ -207,7 +215,8 @@ def sequence_check(root: Path) -> None:
     errors_a = np.array(errors)
     over = int(np.count_nonzero(errors_a > GOOD_DEG))
     print(
-        f"- sequence on kitti1 ({len(images)} frames): {len(chosen)} initialization pairs chosen (all reliable), "
+        f"- sequence on kitti1 ({len(images)} frames): {len(chosen)} initialization pairs chosen "
+        "(all reliable), "
         f"{len(without)} references without one; error median {np.median(errors_a):.2f} deg, "
         f"max {np.max(errors_a):.2f} deg; chosen pairs > {GOOD_DEG:g} deg: {over} "
         f"({'met' if over == 0 else 'NOT met'})"

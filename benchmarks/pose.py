@@ -22,7 +22,8 @@ Tables:
 4. the whole default pipeline (``epipolar.analyze`` with no options) against the guide's pipeline,
    rows from benchmarks/pipeline.py.
 
-    .venv/bin/python benchmarks/pose.py [--data ../shared/data] [--tables fixed stopping scannet fundamental pipeline]
+    .venv/bin/python benchmarks/pose.py [--data ../shared/data]
+        [--tables fixed stopping scannet fundamental pipeline]
 
 Features and matches are cached under benchmarks/.cache/ (git-ignored), so a rerun times only the
 estimators. pycolmap is a benchmark-only dependency (``pip install -e '.[bench]'``); its rows are

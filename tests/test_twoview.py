@@ -304,7 +304,14 @@ def test_cli_no_escalate_keeps_one_attempt(tmp_path, rendered_pair):
     K = rendered_pair.K
     exe = Path(sys.executable).parent / "epipolar"
     args = [str(exe), "analyze", str(tmp_path / "a.png"), str(tmp_path / "b.png"), "--quiet"]
-    args += ["--K", f"{K[0, 0]},{K[1, 1]},{K[0, 2]},{K[1, 2]}", "--max-features", "60", "--max-image-side", "128"]
+    args += [
+        "--K",
+        f"{K[0, 0]},{K[1, 1]},{K[0, 2]},{K[1, 2]}",
+        "--max-features",
+        "60",
+        "--max-image-side",
+        "128",
+    ]
     attempts = []
     for flag, name in (("--escalate", "on.json"), ("--no-escalate", "off.json")):
         done = subprocess.run([*args, flag, "--json", str(tmp_path / name)], capture_output=True, text=True)

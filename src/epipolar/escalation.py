@@ -5,9 +5,9 @@ The first attempt detects on the working copy of ``AnalyzeOptions.max_image_side
 noise of its own measurement ("near its bound", see ``near_bound``), the pair is analyzed again with
 twice the working side and twice the features, up to ``MAX_ESCALATIONS`` times or full resolution.
 When the pair escalated, every attempt is recorded in ``diagnosis.attempts`` (working side and
-size, features, verdict, inliers, seconds, triggers, which one was chosen); the result returned is the best-supported
-attempt (``best_supported``), not simply the last. Everything here is deterministic: the same pair
-and options give the same attempts.
+size, features, verdict, inliers, seconds, triggers, which one was chosen); the result returned is
+the best-supported attempt (``best_supported``), not simply the last. Everything here is
+deterministic: the same pair and options give the same attempts.
 """
 
 from __future__ import annotations
@@ -179,7 +179,8 @@ def escalate(
         return first
     chosen = best_supported(results)
     attempts = tuple(
-        _summary(result, why, i == chosen) for i, (result, why) in enumerate(zip(results, reasons, strict=True))
+        _summary(result, why, i == chosen)
+        for i, (result, why) in enumerate(zip(results, reasons, strict=True))
     )
     picked = results[chosen]
     timings = dict(picked.timings)

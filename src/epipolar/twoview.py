@@ -79,7 +79,16 @@ def analyze(
 
     def attempt(attempt_opts: AnalyzeOptions, spent: dict[str, float]) -> TwoViewResult:
         return _analyze_loaded(
-            img1, img2, cam1, cam2, matches, expected_pose, attempt_opts, described, spent, time.perf_counter()
+            img1,
+            img2,
+            cam1,
+            cam2,
+            matches,
+            expected_pose,
+            attempt_opts,
+            described,
+            spent,
+            time.perf_counter(),
         )
 
     result = attempt(opts, timings)

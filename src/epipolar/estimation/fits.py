@@ -140,7 +140,9 @@ def fit_fundamental(
             lambda M: sampson_distance(M, pts1, pts2),
             polish if settings.refine else None,
         )
-        if best is None or (fit.ok and (not best.ok or _msac(fit.residuals, threshold) < _msac(best.residuals, threshold))):
+        if best is None or (
+            fit.ok and (not best.ok or _msac(fit.residuals, threshold) < _msac(best.residuals, threshold))
+        ):
             best = fit
     return replace(best, seconds=time.perf_counter() - start)
 
