@@ -434,8 +434,13 @@ def scannet_flags(pairs: list[FixedPair]) -> str:
 # Fundamental matrix on kusvod2
 
 
-def kusvod2_pairs(root: Path) -> list[tuple[str, np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
-    """(name, pts1, pts2 SIFT matches at full res, verified pts1, verified pts2)."""
+def kusvod2_pairs(root: Path) -> list[tuple]:
+    """(name, pts1, pts2, threshold, verified pts1, verified pts2), all at full resolution.
+
+    The SIFT matches of the protocol are found at working resolution (the images over 1024 px:
+    Kyoto, head, wall) and mapped back to full resolution with the 1 px threshold (the protocol's
+    threshold at working resolution, converted to full-resolution pixels).
+    """
     from scipy.io import loadmat
 
     out = []
@@ -443,19 +448,20 @@ def kusvod2_pairs(root: Path) -> list[tuple[str, np.ndarray, np.ndarray, np.ndar
         name = vpts.name[: -len("_vpts.mat")]
         image_a, image_b = (next(root.glob(f"{name}{s}.*")) for s in "AB")
         pts1, pts2, s1, s2 = fixed_matches(image_a, image_b)
-        assert s1 == (1.0, 1.0) and s2 == (1.0, 1.0), "kusvod2 images are smaller than the working side"
+        scale = float(np.sqrt(np.prod(s1) * np.prod(s2)) ** 0.5)
+        pts1, pts2 = pts1 / np.asarray(s1), pts2 / np.asarray(s2)
         raw = loadmat(vpts, squeeze_me=True, struct_as_record=False)["validation"].pts
         va = (raw[0:2] / raw[2]).T
         vb = (raw[3:5] / raw[5]).T
-        out.append((name, pts1, pts2, va, vb))
+        out.append((name, pts1, pts2, THRESHOLD_PX / scale, va, vb))
     return out
 
 
 def _cv_fundamental(method: int, confidence: float = 0.99):
-    def run(pts1, pts2):
+    def run(pts1, pts2, threshold):
         cv2.setRNGSeed(0)
         try:
-            F, _ = cv2.findFundamentalMat(pts1, pts2, method, THRESHOLD_PX, confidence)
+            F, _ = cv2.findFundamentalMat(pts1, pts2, method, threshold, confidence)
         except cv2.error:
             return None
         return None if F is None else F[:3]
@@ -463,15 +469,15 @@ def _cv_fundamental(method: int, confidence: float = 0.99):
     return run
 
 
-def _poselib_fundamental(pts1, pts2):
+def _poselib_fundamental(pts1, pts2, threshold):
     import poselib
 
-    F, info = poselib.estimate_fundamental(pts1, pts2, {"max_epipolar_error": THRESHOLD_PX}, {})
+    F, info = poselib.estimate_fundamental(pts1, pts2, {"max_epipolar_error": threshold}, {})
     return F if info.get("num_inliers", 0) else None
 
 
-def _pycolmap_fundamental(pts1, pts2):
-    options = pycolmap.RANSACOptions(max_error=THRESHOLD_PX, random_seed=0)
+def _pycolmap_fundamental(pts1, pts2, threshold):
+    options = pycolmap.RANSACOptions(max_error=threshold, random_seed=0)
     result = pycolmap.estimate_fundamental_matrix(pts1 + 0.5, pts2 + 0.5, options)
     if result is None:
         return None
@@ -480,8 +486,8 @@ def _pycolmap_fundamental(pts1, pts2):
     return T.T @ result["F"] @ T
 
 
-def _ours_fundamental(pts1, pts2):
-    result = epipolar.estimate_fundamental(pts1, pts2, threshold=THRESHOLD_PX)
+def _ours_fundamental(pts1, pts2, threshold):
+    result = epipolar.estimate_fundamental(pts1, pts2, threshold=threshold)
     return result.F if result.ok else None
 
 
@@ -505,10 +511,10 @@ def fundamental_table(root: Path, repeats: int) -> None:
     print("|---" * (len(names) + 3) + "|")
     for label, estimator in estimators.items():
         cells, seconds = [], 0.0
-        for _, pts1, pts2, va, vb in pairs:
+        for _, pts1, pts2, threshold, va, vb in pairs:
             start = time.perf_counter()
             for _ in range(repeats):
-                F = estimator(pts1, pts2)
+                F = estimator(pts1, pts2, threshold)
             seconds += (time.perf_counter() - start) / repeats
             cells.append(np.inf if F is None else float(np.median(symmetric_epipolar_distance(F, va, vb))))
         mean = float(np.mean(cells))
