@@ -318,3 +318,30 @@ def test_cli_no_escalate_keeps_one_attempt(tmp_path, rendered_pair):
         assert done.returncode in (0, 1), done.stderr
         attempts.append(json.loads((tmp_path / name).read_text())["diagnosis"]["attempts"])
     assert len(attempts[0]) >= 2 and attempts[1] == []
+
+
+def test_near_bound_is_three_sd_of_each_measurement(rendered_pair):
+    import math
+
+    from epipolar.escalation import near_bound
+    from epipolar.results import Reason
+
+    p = rendered_pair
+    result = analyze(p.image1, p.image2, p.K)
+    n = result.diagnosis.metrics["num_matches"]
+    # Inlier counts: Poisson sd of the "weak" count (50): 50 + 3 sqrt(50) = 71.2.
+    assert near_bound(Reason("enough_inliers", 70, 15, True, ""), result)
+    assert near_bound(Reason("enough_inliers", 72, 15, True, ""), result) is None
+    # Ratios: binomial sd of the bound over the denominator.
+    sd = math.sqrt(0.25 * 0.75 / n)
+    assert near_bound(Reason("inlier_ratio", 0.25 + 2.9 * sd, 0.25, True, ""), result)
+    assert near_bound(Reason("inlier_ratio", 0.25 + 3.1 * sd, 0.25, True, ""), result) is None
+    # Angles: sqrt(2) working pixels seen from the focal length.
+    noise = math.degrees(math.sqrt(2) * result.models["E"].threshold_px / 700.0)
+    assert near_bound(Reason("parallax", 1.0 + 2.9 * noise, 1.0, True, ""), result)
+    assert near_bound(Reason("parallax", 1.0 + 3.1 * noise, 1.0, True, ""), result) is None
+    assert near_bound(Reason("pose_uncertainty", 0.34, 1.0, True, ""), result)
+    assert near_bound(Reason("pose_uncertainty", 0.3, 1.0, True, ""), result) is None
+    # Unknown checks and checks without numbers never trigger.
+    assert near_bound(Reason("a_new_check", 0.5, 0.5, True, ""), result) is None
+    assert near_bound(Reason("parallax", None, 1.0, None, ""), result) is None
