@@ -224,10 +224,19 @@ def test_thin_evidence_escalates_records_every_attempt_and_keeps_the_best_suppor
     assert attempts[0]["escalate_because"], attempts[0]
     assert sum(a["chosen"] for a in attempts) == 1
     chosen = next(a for a in attempts if a["chosen"])
-    assert chosen["num_inliers"] == max(a["num_inliers"] for a in attempts)
+    best = max(attempts, key=lambda a: a["num_inliers"])
+    caution = {"unreliable": 0, "weak": 1, "reliable": 2}
+    if len({a["verdict"] for a in attempts}) > 1 and best["escalate_because"]:
+        # Resolution did not settle it: the most cautious attempt stands.
+        assert caution[chosen["verdict"]] == min(caution[a["verdict"]] for a in attempts)
+    else:
+        assert chosen["num_inliers"] == best["num_inliers"]
     assert result.diagnosis.metrics["num_inliers"] == chosen["num_inliers"]
     assert result.verdict == chosen["verdict"]
-    assert pose_error_deg(result.pose.R, result.pose.t, p.R, p.t) < 2.0
+    finest = attempts[-1]
+    assert finest["num_inliers"] > attempts[0]["num_inliers"]
+    if result.verdict == "reliable":
+        assert pose_error_deg(result.pose.R, result.pose.t, p.R, p.t) < 2.0
     # Deterministic: the same pair and options give the same attempts.
     again = analyze(p.image1, p.image2, p.K, max_image_side=128, max_features=60)
     assert _without_seconds(again.diagnosis.attempts) == _without_seconds(attempts)
@@ -318,6 +327,18 @@ def test_cli_no_escalate_keeps_one_attempt(tmp_path, rendered_pair):
         assert done.returncode in (0, 1), done.stderr
         attempts.append(json.loads((tmp_path / name).read_text())["diagnosis"]["attempts"])
     assert len(attempts[0]) >= 2 and attempts[1] == []
+
+
+def test_a_plane_at_its_bound_is_not_made_reliable_by_a_finer_look(shared_data):
+    # graf1/graf3 (a planar wall): at 512 px H keeps 86 % of F's inliers (planar, within 3 sd of
+    # 0.8); at full resolution 84 % with enough matches off H to pass, still within 3 sd. The
+    # attempts disagree and the finer one is still undecided: the cautious verdict stands.
+    folder = shared_data / "homography" / "opencv_planar_homography"
+    result = analyze(folder / "graf1.png", folder / "graf3.png")
+    attempts = result.diagnosis.attempts
+    assert result.verdict == "unreliable" and result.diagnosis.configuration == "planar_or_panoramic"
+    if len(attempts) > 1:
+        assert attempts[-1]["escalate_because"] and next(a for a in attempts if a["chosen"]) is attempts[0]
 
 
 def test_near_bound_is_three_sd_of_each_measurement(rendered_pair):

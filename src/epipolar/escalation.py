@@ -143,14 +143,25 @@ def support(result: TwoViewResult) -> int:
     return int(n) if _number(n) else 0
 
 
-def best_supported(results: list[TwoViewResult]) -> int:
-    """Index of the attempt with the most inliers; a tie goes to the finer attempt.
+_CAUTION = {"unreliable": 0, "weak": 1, "reliable": 2}
 
-    Support, not the verdict, decides: a finer attempt that finds more evidence and a problem wins
-    over a coarse one that looked fine on less; a finer attempt that found less (blur, texture only
-    visible coarse) loses to the coarse one.
+
+def best_supported(results: list[TwoViewResult], reasons: list[list[str]]) -> int:
+    """Index of the attempt to return.
+
+    Support decides: the attempt with the most inliers (a tie goes to the finer one), so a finer
+    attempt that finds more evidence and a problem wins over a coarse one that looked fine on less,
+    and a finer attempt that found less (blur, texture only visible coarse) loses to the coarse one.
+    Unless the attempts disagree on the verdict while the best-supported one still has a check
+    within its noise band (``reasons``, its triggers): then resolution did not settle the question,
+    and the most cautious attempt is returned (on a plane at its bound, the H/F test can flip from
+    "planar" to "depth" with the extra matches of a finer copy).
     """
-    return max(range(len(results)), key=lambda i: (support(results[i]), i))
+    chosen = max(range(len(results)), key=lambda i: (support(results[i]), i))
+    verdicts = {r.verdict for r in results}
+    if len(verdicts) > 1 and reasons[chosen]:
+        chosen = min(range(len(results)), key=lambda i: (_CAUTION[results[i].verdict], -support(results[i])))
+    return chosen
 
 
 def escalate(
@@ -177,7 +188,7 @@ def escalate(
         reasons.append(triggers(results[-1]))
     if len(results) == 1:
         return first
-    chosen = best_supported(results)
+    chosen = best_supported(results, reasons)
     attempts = tuple(
         _summary(result, why, i == chosen)
         for i, (result, why) in enumerate(zip(results, reasons, strict=True))
