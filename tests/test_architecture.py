@@ -18,7 +18,6 @@ MAX_BODY_LINES = 60
 
 #: Functions still longer than MAX_BODY_LINES, "module path:function" (to be split by their owners).
 ALLOWED = {
-    "twoview.py:analyze",  # grew with the masks; split when the escalation work lands
     "batch/runner.py:_run_dask",
     "diagnose/__init__.py:diagnose",
 }

@@ -132,7 +132,9 @@ def test_disagreeing_e_pose_switches_to_the_one_h_solution():
     assert pose.model == "H" and len(pose.alternatives) == 1
     assert _pose_error(pose.R, pose.t, scene.R, scene.t) < 2.0
     assert pose.num_valid > 0.9 * len(pose.points3d)
-    assert diagnosis.verdict != "reliable" and any("no homography solution" in a for a in diagnosis.actions)
+    assert diagnosis.verdict != "reliable" and any(
+        "no homography solution" in str(a) for a in diagnosis.actions
+    )
 
 
 def test_uncalibrated_planar_pair_is_left_alone():

@@ -202,3 +202,167 @@ def test_repeated_matches_are_evidence_once(rendered_pair):
     m = result.diagnosis.metrics
     assert m["num_matches"] == 12 and m["num_duplicate_matches"] == 48
     assert result.verdict == "unreliable"
+
+
+# ------------------------------------------------------------------------------------------------
+# The resolution policy (issue 12): start coarse, escalate when the evidence is thin
+
+
+def _without_seconds(attempts):
+    return [{k: v for k, v in a.items() if k != "seconds"} for a in attempts]
+
+
+def test_thin_evidence_escalates_records_every_attempt_and_keeps_the_best_supported(rendered_pair):
+    p = rendered_pair
+    # A 128 px copy with 60 features: too few inliers for the image, so analyze looks again finer.
+    result = analyze(p.image1, p.image2, p.K, max_image_side=128, max_features=60)
+    attempts = result.diagnosis.attempts
+    assert len(attempts) >= 2
+    sides = [max(a["working_size"]) for a in attempts]
+    assert sides == sorted(sides) and sides[0] == 128 and sides[1] == 256
+    assert [a["changes"]["max_features"] for a in attempts[:2]] == [60, 120]
+    assert attempts[0]["escalate_because"], attempts[0]
+    assert sum(a["chosen"] for a in attempts) == 1
+    chosen = next(a for a in attempts if a["chosen"])
+    best = max(attempts, key=lambda a: a["num_inliers"])
+    caution = {"unreliable": 0, "weak": 1, "reliable": 2}
+    if len({a["verdict"] for a in attempts}) > 1 and best["escalate_because"]:
+        # Resolution did not settle it: the most cautious attempt stands.
+        assert caution[chosen["verdict"]] == min(caution[a["verdict"]] for a in attempts)
+    else:
+        assert chosen["num_inliers"] == best["num_inliers"]
+    assert result.diagnosis.metrics["num_inliers"] == chosen["num_inliers"]
+    assert result.verdict == chosen["verdict"]
+    finest = attempts[-1]
+    assert finest["num_inliers"] > attempts[0]["num_inliers"]
+    if result.verdict == "reliable":
+        assert pose_error_deg(result.pose.R, result.pose.t, p.R, p.t) < 2.0
+    # Deterministic: the same pair and options give the same attempts.
+    again = analyze(p.image1, p.image2, p.K, max_image_side=128, max_features=60)
+    assert _without_seconds(again.diagnosis.attempts) == _without_seconds(attempts)
+    assert json.loads(json.dumps(result.to_dict(), allow_nan=False))["diagnosis"]["attempts"]
+
+
+def test_escalate_false_keeps_the_first_attempt(rendered_pair):
+    p = rendered_pair
+    once = analyze(p.image1, p.image2, p.K, max_image_side=128, max_features=60, escalate=False)
+    assert once.diagnosis.attempts == ()
+    assert max(once.inputs["working_size"]) <= 160
+
+
+def test_clear_evidence_does_not_escalate(rendered_pair):
+    p = rendered_pair
+    result = analyze(p.image1, p.image2, p.K)
+    assert result.verdict == "reliable" and result.diagnosis.attempts == ()
+
+
+def test_wide_frames_keep_a_usable_short_side():
+    from epipolar.twoview import working_gray
+
+    frame = np.zeros((376, 1241), dtype=np.uint8)
+    gray, (sx, sy) = working_gray(frame, 512)
+    assert gray.shape[0] * gray.shape[1] >= 512 * 512 / 1.5 * 0.99 and gray.shape[0] >= 220
+    assert abs(sx - gray.shape[1] / 1241) < 1e-12 and abs(sy - gray.shape[0] / 376) < 1e-12
+    photo, _ = working_gray(np.zeros((2048, 3072), dtype=np.uint8), 512)
+    assert photo.shape == (341, 512)
+
+
+def test_escalation_options_are_validated():
+    with pytest.raises(OptionError, match="^escalate:"):
+        analyze(np.zeros((64, 64), np.uint8), np.zeros((64, 64), np.uint8), escalate="yes")
+
+
+def test_user_matches_in_any_order_give_the_same_verdict_and_pose(rendered_pair):
+    p = rendered_pair
+    found = analyze(p.image1, p.image2, p.K).matches
+    order = np.random.default_rng(3).permutation(len(found))
+    a = analyze(p.image1, p.image2, p.K, matches=(found.pts1, found.pts2))
+    b = analyze(p.image1, p.image2, p.K, matches=(found.pts1[order], found.pts2[order]))
+    assert a.verdict == b.verdict and a.diagnosis.configuration == b.diagnosis.configuration
+    assert [r.check for r in a.diagnosis.failed] == [r.check for r in b.diagnosis.failed]
+    assert pose_error_deg(a.pose.R, a.pose.t, b.pose.R, b.pose.t) < 1e-9
+
+
+@pytest.mark.parametrize("scene", ["biscuitbook", "breadcube", "game", "napiera"])
+def test_adelaide_correspondences_give_one_verdict_in_any_order(shared_data, scene):
+    from scipy.io import loadmat
+
+    path = shared_data / "multimotion" / "adelaide_rmf" / f"{scene}.mat"
+    if not path.exists():
+        pytest.skip(f"{path} not available")
+    data = loadmat(path)
+    img1, img2 = (np.ascontiguousarray(data[k][..., ::-1]) for k in ("img1", "img2"))  # RGB -> BGR
+    pts = np.asarray(data["data"], dtype=np.float64)
+    pts1, pts2 = pts[0:2].T, pts[3:5].T
+    seen = set()
+    for k in range(4):
+        order = np.arange(len(pts1)) if k == 0 else np.random.default_rng(k).permutation(len(pts1))
+        result = analyze(img1, img2, matches=(pts1[order], pts2[order]))
+        failed = tuple(r.check for r in result.diagnosis.failed)
+        seen.add((result.verdict, result.diagnosis.configuration, failed))
+    assert len(seen) == 1, seen
+
+
+def test_cli_no_escalate_keeps_one_attempt(tmp_path, rendered_pair):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    cv2.imwrite(str(tmp_path / "a.png"), rendered_pair.image1)
+    cv2.imwrite(str(tmp_path / "b.png"), rendered_pair.image2)
+    K = rendered_pair.K
+    exe = Path(sys.executable).parent / "epipolar"
+    args = [str(exe), "analyze", str(tmp_path / "a.png"), str(tmp_path / "b.png"), "--quiet"]
+    args += [
+        "--K",
+        f"{K[0, 0]},{K[1, 1]},{K[0, 2]},{K[1, 2]}",
+        "--max-features",
+        "60",
+        "--max-image-side",
+        "128",
+    ]
+    attempts = []
+    for flag, name in (("--escalate", "on.json"), ("--no-escalate", "off.json")):
+        done = subprocess.run([*args, flag, "--json", str(tmp_path / name)], capture_output=True, text=True)
+        assert done.returncode in (0, 1), done.stderr
+        attempts.append(json.loads((tmp_path / name).read_text())["diagnosis"]["attempts"])
+    assert len(attempts[0]) >= 2 and attempts[1] == []
+
+
+def test_a_plane_at_its_bound_is_not_made_reliable_by_a_finer_look(shared_data):
+    # graf1/graf3 (a planar wall): at 512 px H keeps 86 % of F's inliers (planar, within 3 sd of
+    # 0.8); at full resolution 84 % with enough matches off H to pass, still within 3 sd. The
+    # attempts disagree and the finer one is still undecided: the cautious verdict stands.
+    folder = shared_data / "homography" / "opencv_planar_homography"
+    result = analyze(folder / "graf1.png", folder / "graf3.png")
+    attempts = result.diagnosis.attempts
+    assert result.verdict == "unreliable" and result.diagnosis.configuration == "planar_or_panoramic"
+    if len(attempts) > 1:
+        assert attempts[-1]["escalate_because"] and next(a for a in attempts if a["chosen"]) is attempts[0]
+
+
+def test_near_bound_is_three_sd_of_each_measurement(rendered_pair):
+    import math
+
+    from epipolar.escalation import near_bound
+    from epipolar.results import Reason
+
+    p = rendered_pair
+    result = analyze(p.image1, p.image2, p.K)
+    n = result.diagnosis.metrics["num_matches"]
+    # Inlier counts: Poisson sd of the "weak" count (50): 50 + 3 sqrt(50) = 71.2.
+    assert near_bound(Reason("enough_inliers", 70, 15, True, ""), result)
+    assert near_bound(Reason("enough_inliers", 72, 15, True, ""), result) is None
+    # Ratios: binomial sd of the bound over the denominator.
+    sd = math.sqrt(0.25 * 0.75 / n)
+    assert near_bound(Reason("inlier_ratio", 0.25 + 2.9 * sd, 0.25, True, ""), result)
+    assert near_bound(Reason("inlier_ratio", 0.25 + 3.1 * sd, 0.25, True, ""), result) is None
+    # Angles: sqrt(2) working pixels seen from the focal length.
+    noise = math.degrees(math.sqrt(2) * result.models["E"].threshold_px / 700.0)
+    assert near_bound(Reason("parallax", 1.0 + 2.9 * noise, 1.0, True, ""), result)
+    assert near_bound(Reason("parallax", 1.0 + 3.1 * noise, 1.0, True, ""), result) is None
+    assert near_bound(Reason("pose_uncertainty", 0.34, 1.0, True, ""), result)
+    assert near_bound(Reason("pose_uncertainty", 0.3, 1.0, True, ""), result) is None
+    # Unknown checks and checks without numbers never trigger.
+    assert near_bound(Reason("a_new_check", 0.5, 0.5, True, ""), result) is None
+    assert near_bound(Reason("parallax", None, 1.0, None, ""), result) is None

@@ -137,8 +137,13 @@ class AnalyzeOptions:
     Attributes:
         features: detector name, a key of ``epipolar.features.DETECTORS``.
         max_features: feature budget per image.
-        max_image_side: detect on a copy downscaled so its longer side is at most this (px);
-            None keeps full resolution. Points are always reported in input-image pixels.
+        max_image_side: detect on a copy downscaled so its longer side is at most this (px), or
+            wider than 3:2 so that it keeps the pixels of a 3:2 frame of that side (a 1241x376 KITTI
+            frame is searched at 761x230, not 512x155); None keeps full resolution. Points are
+            always reported in input-image pixels.
+        escalate: when a check that resolution can fix fails or is near its bound, analyze again
+            with twice the working side and features (``epipolar.escalation``); False keeps the
+            first attempt. Only for matches analyze finds itself.
         ratio: Lowe's ratio-test bound (None disables it).
         cross_check: keep only mutual nearest neighbours.
         top_k: keep at most this many matches (best descriptor distance first) before RANSAC.
@@ -160,6 +165,7 @@ class AnalyzeOptions:
     features: str = ranged("sift", choices=DETECTORS)
     max_features: int = ranged(2000, 8)
     max_image_side: int | None = ranged(512, 64)
+    escalate: bool = True
     ratio: float | None = ranged(
         0.8, 0.0, 1.0, closed="(]", what="a number in (0, 1] (or None for no ratio test)"
     )
@@ -170,7 +176,8 @@ class AnalyzeOptions:
     backend: str = ranged("auto", choices=_backends)
     seed: int = ranged(0, 0, MAX_SEED)
     confidence: float = ranged(0.9999, 0.0, 1.0, closed="()", what="a probability in (0, 1)")
-    max_iterations: int = ranged(10000, 1)
+    #: ``estimation.backends.base.MAX_ITERATIONS`` (PoseLib's cap; the adaptive rule stops far earlier).
+    max_iterations: int = ranged(100000, 1)
     min_triangulation_angle_deg: float = ranged(2.0, 0.0, 90.0, closed="[)", what="degrees in [0, 90)")
     fit_homography: bool = True
     correct_matches: bool = False

@@ -27,6 +27,7 @@ FLAG_OF_OPTION = {"threshold_px": "--threshold", "fill_holes": "--fill", "z_rang
 _CLI_RESULT_FIELDS = {
     "H": "the homography H (--json with --matrices)",
     "F": "the fundamental matrix F (--json with --matrices)",
+    "pose.alternatives": "the homography solutions (pose.alternatives in --json, the summary's H rows)",
 }
 
 _PLACEHOLDER = re.compile(r"\{([^{}]+)\}")

@@ -26,7 +26,7 @@ from epipolar.io.image_files import check_image_file
 from epipolar.io.images import current_pixel_limit, image_size, load_image
 
 #: Bump when the stored layout or the detection code changes in a way that alters features.
-CACHE_VERSION = 2
+CACHE_VERSION = 3
 
 
 @dataclass(frozen=True)

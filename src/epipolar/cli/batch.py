@@ -33,7 +33,7 @@ from epipolar.cli.common import (
     write_json,
 )
 from epipolar.cli.files import check_output_folder
-from epipolar.cli.flags import CameraOption, KOption, MaxPixelsOption, with_analysis_flags
+from epipolar.cli.flags import ANALYSIS_FLAGS, CameraOption, KOption, MaxPixelsOption, with_analysis_flags
 from epipolar.config import AnalyzeOptions
 from epipolar.errors import InputError
 
@@ -200,7 +200,7 @@ def print_summary(summary: dict[str, Any], console: Console) -> None:
 
 @app.command()
 @guarded
-@with_analysis_flags()
+@with_analysis_flags(*(name for name in ANALYSIS_FLAGS if name != "escalate"))
 def batch(
     pairs: Annotated[
         Path, typer.Argument(help="Pair list: 'name1 name2' lines (hloc) or a .csv.", show_default=False)

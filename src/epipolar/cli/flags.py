@@ -67,6 +67,13 @@ MaxSideOption = Annotated[
 ]
 RatioOption = Annotated[float | None, typer.Option(help="Lowe ratio-test bound (default 0.8).")]
 CrossCheckOption = Annotated[bool, typer.Option(help="Keep only mutual nearest-neighbour matches.")]
+EscalateOption = Annotated[
+    bool,
+    typer.Option(
+        "--escalate/--no-escalate",
+        help="When the evidence is thin, look again at twice the working side and features.",
+    ),
+]
 TopKOption = Annotated[int | None, typer.Option(help="Keep at most K best matches before RANSAC.")]
 ThresholdOption = Annotated[float | None, typer.Option(help="Inlier threshold, px.")]
 BackendOption = Annotated[BackendName | None, typer.Option(help="Robust estimator.")]
@@ -81,6 +88,7 @@ ANALYSIS_FLAGS: dict[str, tuple[str, Any, Any]] = {
     "max_image_side": ("max_image_side", MaxSideOption, None),
     "ratio": ("ratio", RatioOption, None),
     "cross_check": ("cross_check", CrossCheckOption, False),
+    "escalate": ("escalate", EscalateOption, True),
     "top_k": ("top_k", TopKOption, None),
     "threshold": ("threshold_px", ThresholdOption, None),
     "backend": ("backend", BackendOption, None),
@@ -104,6 +112,8 @@ def with_analysis_flags(*names: str):
         given = {ANALYSIS_FLAGS[name][0]: value for name, value in flags.items()}
         if given.get("cross_check") is False:
             given["cross_check"] = None  # the flag's absence: the preset's value
+        if given.get("escalate") is True:
+            given["escalate"] = None  # likewise: only --no-escalate changes the preset
         return analysis_options(given.pop("preset", None), **given)
 
     declared = {name: ANALYSIS_FLAGS[name][1:] for name in chosen}

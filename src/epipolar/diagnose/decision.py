@@ -7,6 +7,8 @@ from epipolar.results import Action, Reason
 #: What to try next for each failed check (most useful first when several fail); braces name the
 #: options (``epipolar.wording`` phrases them as keyword arguments or as command-line flags).
 ACTIONS: dict[str, str] = {
+    "h_pose_agreement": "The E pose agrees with no homography solution: on a planar scene prefer the H pose "
+    "({result.pose.alternatives}), or choose a pair with more depth variation.",
     "units": "Pass pixel coordinates and a pixel threshold ({threshold_px}); normalized coordinates never "
     "enter the API.",
     "enough_matches": "Raise the feature budget ({max_features}) or try {features='sift'}; check that the "

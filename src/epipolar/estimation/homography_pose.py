@@ -34,10 +34,6 @@ AGREEMENT_SIGMAS = 3.0 * np.sqrt(2.0)
 #: Floor of the agreement bound (deg): noise-free data gives a zero std, and two SVD-based
 #: decompositions of the same geometry still differ by rounding.
 MIN_AGREEMENT_DEG = 0.1
-ACTION = (
-    "The E pose agrees with no homography solution: on a planar scene prefer the H pose "
-    "(result.pose.alternatives), or choose a pair with more depth variation."
-)
 
 
 def plane_poses(
@@ -226,10 +222,6 @@ def apply_plane_model(
     if pose is not None:
         pose = replace(pose, alternatives=alternatives)
     reasons = [*diagnosis.reasons, reason]
-    extra = (ACTION,) if reason.passed is False else ()
     return pose, replace(
-        diagnosis,
-        verdict=verdict(reasons),
-        reasons=tuple(reasons),
-        actions=tuple(dict.fromkeys(actions(reasons) + extra)),
+        diagnosis, verdict=verdict(reasons), reasons=tuple(reasons), actions=actions(reasons)
     )
