@@ -46,7 +46,7 @@ from epipolar.results import Matches, jsonify
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_DATA = ROOT.parent / "shared" / "data"
 CACHE = ROOT / "benchmarks" / ".cache" / "verdicts"
-POSE_SETS = ("fountain", "kitti1", "scannet")
+POSE_SETS = ("fountain", "entry", "kitti1", "scannet")
 LABEL_SETS = ("homogr", "graf_box", "suzanne", "identical", "kusvod2")
 PLANAR = {"planar", "planar_or_panoramic"}
 
@@ -72,6 +72,7 @@ def load_cases(data: Path, sets: list[str]) -> list[Case]:
     cases: list[Case] = []
     pose_loaders = {
         "fountain": lambda: strecha_pairs(data / "pose" / "strecha_fountain-P11"),
+        "entry": lambda: strecha_pairs(data / "pose" / "strecha_entry-P10"),
         "kitti1": lambda: kitti_pairs(data / "pose" / "kitti_odometry_seq1"),
         "scannet": lambda: scannet_pairs(data / "pose" / "superglue_scannet_sample"),
     }
@@ -95,8 +96,8 @@ def load_cases(data: Path, sets: list[str]) -> list[Case]:
             cases += _uncalibrated(name, pairs, "planar")
         elif name == "kusvod2":
             folder = data / "fundamental" / "kusvod2"
-            stems = sorted(p.stem[:-1] for p in folder.glob("*A.png"))
-            pairs = [(s, folder / f"{s}A.png", folder / f"{s}B.png") for s in stems]
+            firsts = sorted(p for p in folder.glob("*A.*") if p.suffix.lower() in (".png", ".jpg"))
+            pairs = [(p.stem[:-1], p, p.with_name(p.stem[:-1] + "B" + p.suffix)) for p in firsts]
             cases += _uncalibrated(name, pairs, "not_planar")
         elif name == "suzanne":
             folder = data / "misc" / "opencv_two_view_misc"

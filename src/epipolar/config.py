@@ -69,6 +69,11 @@ class DiagnosisOptions:
     #: (COLMAP's RANSAC ``min_inlier_ratio = 0.25``).
     min_inlier_ratio: float = 0.15
     weak_inlier_ratio: float = 0.25
+    #: With texture (``20 * min_inliers`` keypoints per image) and failed evidence gates, fewer
+    #: matches than this share of the keypoints means matching failed (label "matching_failed"),
+    #: not the overlap: Lowe's ratio test keeps about a fifth to a half of the keypoints of
+    #: overlapping views (Lowe 2004, fig. 11) and rejects nearly all on repeated structure.
+    min_match_survival_share: float = 0.05
     # --- fit quality ---
     #: Median / 90th-percentile Sampson distance of inliers above these shares of the threshold mean the
     #: residuals pile up at the threshold. Gaussian noise at the level the threshold assumes
@@ -128,6 +133,14 @@ class DiagnosisOptions:
     #: ... and ``K2^T F K1`` further from an essential matrix than this ratio of its two largest
     #: singular values (1 for a perfect E).
     min_essential_sv_ratio: float = 0.6
+    #: Principal point further than this share of the image side from the centre (either axis) is a
+    #: warning; outside the image (past 0.5) a fail. Camera makers centre the sensor on the optical
+    #: axis: calibrated principal points lie within a few percent of the centre (Hartley & Zisserman
+    #: 6.1 assume it at the centre); a quarter of the side away is a crop or a K for another image.
+    max_principal_point_offset: float = 0.25
+    #: ``max(fx / fy, fy / fx)`` above this is a warning: sensor pixels are square, and the common
+    #: non-square video formats (pixel aspect 0.9-1.33, anamorphic 4:3) stay under it.
+    max_focal_aspect: float = 1.4
     #: Rank correlation of inlier residual with radius above this: uncorrected distortion.
     max_radial_correlation: float = 0.3
     #: Points spread (median absolute deviation) under this look normalized, not pixels.
@@ -137,12 +150,16 @@ class DiagnosisOptions:
     # --- matching ---
     #: Share of matches sharing their image-2 keypoint above this: repeated texture.
     max_many_to_one_share: float = 0.5
-    #: Fit a second F on the outliers; it is a second motion when it keeps at least ``weak_inliers``
-    #: and this share of the primary inliers.
+    #: Look for a second rigid motion among the matches off the primary F (sequential fitting with
+    #: re-assignment, ``diagnose.motions``). The second F is fitted and counted in a band of
+    #: ``second_model_band`` thresholds (the primary keeps its own threshold, so it does not absorb
+    #: the second object's matches, while the usually noisier moving object is still collected), and
+    #: it is a second motion when its exclusive matches exceed what the same fit finds on the same
+    #: points with their correspondences shuffled by ``second_model_significance`` Poisson standard
+    #: deviations (and ``min_inliers``).
     second_model: bool = True
-    min_second_model_share: float = 0.5
-    #: Only matches more than this many thresholds off the primary model feed the second fit.
-    second_model_factor: float = 4.0
+    second_model_band: float = 2.0
+    second_model_significance: float = 3.0
     # --- prior ---
     #: Angle (deg) between the pose and an expected one above which they disagree.
     max_prior_error_deg: float = 5.0
@@ -163,8 +180,9 @@ class DiagnosisOptions:
             "min_e_f_inlier_ratio",
             "min_essential_sv_ratio",
             "max_many_to_one_share",
-            "min_second_model_share",
             "min_threshold_share",
+            "max_principal_point_offset",
+            "min_match_survival_share",
         )
         for f in fields(self):
             if f.type in ("bool", bool):

@@ -271,12 +271,17 @@ class Diagnosis:
     Attributes:
         verdict: "reliable", "weak" or "unreliable".
         configuration: calibrated, uncalibrated, planar, panoramic, planar_or_panoramic, degenerate,
-            watermark, no_overlap or insufficient.
+            small_motion (nearly identical images), watermark, matching_failed, no_overlap or
+            insufficient.
         metrics: named numbers the checks used.
         reasons: every check run, passed or not, in order.
         actions: what to try next, most useful first.
         attempts: with ``analyze(..., retry=True)``, one summary per attempt (the option changes, verdict,
             configuration and failed checks), first attempt first; empty otherwise.
+        second_model: (3, 3) F of a second rigid motion (pixels, ``x2^T F x1 = 0``) when the
+            ``second_motion`` check found one, else None.
+        second_inliers: (N,) bool over the matches: those the second model explains and the primary
+            does not (None without a second motion).
     """
 
     verdict: str
@@ -285,6 +290,8 @@ class Diagnosis:
     reasons: tuple[Reason, ...]
     actions: tuple[str, ...]
     attempts: tuple[dict[str, Any], ...] = ()
+    second_model: np.ndarray | None = field(default=None, compare=False)
+    second_inliers: np.ndarray | None = field(default=None, compare=False)
 
     def summary(self, changes: dict[str, Any]) -> dict[str, Any]:
         """One attempt in a line: the option changes that produced it and what it concluded."""
@@ -319,6 +326,16 @@ class Diagnosis:
                 "actions": list(self.actions),
                 "attempts": list(self.attempts),
             }
+            | (
+                {}
+                if self.second_model is None
+                else {
+                    "second_model": {
+                        "matrix": self.second_model,
+                        "num_inliers": int(np.count_nonzero(self.second_inliers)),
+                    }
+                }
+            )
         )
 
 

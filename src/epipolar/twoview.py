@@ -82,7 +82,8 @@ def analyze(
         found = matches if isinstance(matches, Matches) else Matches.from_points(*matches)
 
     tic = time.perf_counter()
-    models = _fit_models(found, cam1, cam2, opts)
+    # PROSAC only on our own matches (sorted best first): the caller's order carries no quality.
+    models = _fit_models(found, cam1, cam2, opts, progressive=matches is None)
     timings["estimation"] = time.perf_counter() - tic
 
     tic = time.perf_counter()
@@ -191,9 +192,14 @@ def working_gray(image: np.ndarray, max_side: int | None) -> tuple[np.ndarray, t
 
 
 def _fit_models(
-    found: Matches, cam1: Camera | None, cam2: Camera | None, opts: AnalyzeOptions
+    found: Matches, cam1: Camera | None, cam2: Camera | None, opts: AnalyzeOptions, progressive: bool = True
 ) -> dict[str, ModelFit]:
-    settings = RansacSettings(seed=opts.seed, confidence=opts.confidence, max_iterations=opts.max_iterations)
+    settings = RansacSettings(
+        seed=opts.seed,
+        confidence=opts.confidence,
+        max_iterations=opts.max_iterations,
+        progressive=progressive,
+    )
     n = len(found)
     kinds = ["F"] + (["E"] if cam1 is not None else []) + (["H"] if opts.fit_homography else [])
     models: dict[str, ModelFit] = {}

@@ -73,20 +73,25 @@ def diagnose(
     )
     metrics = compute_metrics(inp, opts)
     primary = inp.primary
+    second = None
     if opts.extra_checks and opts.second_model:
-        metrics.update(matching.second_motion_metrics(inp, distinct_mask(matches), opts))
+        found, second = matching.second_motion_metrics(inp, distinct_mask(matches), opts)
+        metrics.update(found)
     threshold = primary.threshold_px if primary is not None else None
 
     reasons: list[Reason] = []
     if opts.extra_checks:
         reasons.append(calibration.units(metrics, threshold, opts))
+        reasons.append(calibration.intrinsics(metrics, calibrated, opts))
     reasons.append(evidence.enough_matches(metrics, opts))
     if primary is not None and reasons[-1].passed:
         reasons.append(evidence.model_found(primary))
     if all(r.passed is not False for r in reasons) and primary is not None:
         reasons += [evidence.motion(metrics, opts)]
         if opts.extra_checks and reasons[-1].passed:
-            reasons.append(evidence.watermark(metrics, opts))
+            reasons.append(evidence.small_motion(metrics, opts))
+            if reasons[-1].passed:
+                reasons.append(evidence.watermark(metrics, opts))
         reasons += [
             evidence.enough_inliers(metrics, opts),
             evidence.inlier_ratio(metrics, opts),
@@ -108,13 +113,19 @@ def diagnose(
                 matching.second_motion(metrics, opts),
                 matching.prior(metrics, expected_pose is not None, opts),
             ]
+    gates = ("enough_matches", "enough_inliers", "inlier_ratio")
+    if any(r.check in gates and r.passed is False and r.severity == "fail" for r in reasons):
+        reasons.append(evidence.matching(metrics, opts))
     by_check = {r.check: r for r in reasons}
+    flagged = "second_motion" in by_check and by_check["second_motion"].passed is False
     return Diagnosis(
         verdict(reasons),
         configuration(by_check, metrics, calibrated),
         metrics,
         tuple(reasons),
-        actions(reasons),
+        actions(reasons, matches.detector),
+        second_model=None if second is None or not flagged else second.F,
+        second_inliers=None if second is None or not flagged else second.inliers,
     )
 
 

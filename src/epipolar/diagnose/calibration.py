@@ -38,6 +38,47 @@ def units(m: dict, threshold: float | None, opts: DiagnosisOptions) -> Reason:
     return Reason("units", spread, opts.min_point_spread_px, True, f"Points spread over {spread:.0f} px.")
 
 
+def intrinsics(m: dict, calibrated: bool, opts: DiagnosisOptions) -> Reason:
+    """K on its own: the principal point inside the image and near its centre, square-ish pixels.
+
+    Independent of the scene (it runs on a plane too). A principal point outside the image is no
+    camera that took these images (fx, fy, cx, cy mixed up, or K for another resolution): the pose
+    from it is wrong, a fail. Off-centre by more than ``max_principal_point_offset`` of the image
+    side, or a pixel aspect past ``max_focal_aspect``, is unusual (a crop, an anamorphic lens) and
+    more often a K for another image size or with its entries swapped: a warning.
+    """
+    offset, aspect = m.get("principal_point_offset"), m.get("focal_aspect")
+    limit = opts.max_principal_point_offset
+    if not calibrated or (offset is None and aspect is None):
+        why = "needs K" if not calibrated else "needs K's image size"
+        return Reason("intrinsics", None, limit, None, f"Skipped: {why}.", "warn")
+    problems, severity = [], "warn"
+    if offset is not None and offset > 0.5:
+        problems.append(
+            f"the principal point lies outside the image ({offset:.0%} of the image side from the centre)"
+        )
+        severity = "fail"
+    elif offset is not None and offset > limit:
+        problems.append(
+            f"the principal point is {offset:.0%} of the image side from the centre (more than {limit:.0%})"
+        )
+    if aspect is not None and aspect > opts.max_focal_aspect:
+        problems.append(f"fx / fy is {aspect:.2f} (more than {opts.max_focal_aspect:g})")
+    text_pp = "unknown" if offset is None else f"{offset:.0%} of the image side from the centre"
+    text_aspect = "unknown" if aspect is None else f"{aspect:.2f}"
+    if not problems:
+        return Reason(
+            "intrinsics",
+            offset,
+            limit,
+            True,
+            f"Principal point {text_pp}, fx / fy {text_aspect}.",
+            severity="warn",
+        )
+    text = "K looks wrong: " + "; ".join(problems) + ". Check the order fx, fy, cx, cy and the image size K is for."
+    return Reason("intrinsics", offset, limit, False, text, severity=severity)
+
+
 def e_vs_f(m: dict, calibrated: bool, planar: bool, opts: DiagnosisOptions) -> Reason:
     """COLMAP's ``min_E_F_inlier_ratio = 0.95``: E must keep nearly every inlier F keeps."""
     ratio, n = m.get("e_f_inlier_ratio"), m.get("num_inliers_F") or 0
@@ -59,7 +100,12 @@ def focal(m: dict, calibrated: bool, planar: bool, opts: DiagnosisOptions) -> Re
     """Bougnoux's focal lengths from F against K's (PoseLib ``focals_from_fundamental``)."""
     err = m.get("focal_error")
     if not calibrated or err is None or planar:
-        why = "needs K and a non-planar F" if not planar else "F is ill-posed on a plane / rotation"
+        why = (
+            "F is ill-posed on a plane / rotation, so the focal it implies is not measurable (the "
+            "principal point and pixel aspect are: see intrinsics)"
+            if planar
+            else "needs K and an F"
+        )
         return Reason("focal", None, None, None, f"Skipped: {why}.", "warn")
     limit = math.log1p(opts.max_focal_error)
     sv = m.get("essential_sv_ratio")

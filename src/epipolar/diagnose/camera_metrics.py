@@ -14,12 +14,12 @@ def undistorted_pixels(inp: Inputs, rows: np.ndarray) -> tuple[np.ndarray, np.nd
     """Undistorted pixels of the given rows in each camera's skew-free pinhole (as E was scored)."""
     out = []
     for cam, pts in ((inp.camera1, inp.matches.pts1), (inp.camera2, inp.matches.pts2)):
-        K = _skew_free(cam)
+        K = skew_free(cam)
         out.append(to_homogeneous(cam.normalize(pts[rows])) @ K[:2].T)
     return out[0], out[1]
 
 
-def _skew_free(cam: Camera) -> np.ndarray:
+def skew_free(cam: Camera) -> np.ndarray:
     K = np.array(cam.K, dtype=np.float64)
     K[0, 1] = 0.0
     return K
@@ -48,7 +48,7 @@ def pose_uncertainty(inp: Inputs, distinct: np.ndarray) -> dict:
     if rows.size < 8:
         return out
     x1, x2 = (to_homogeneous(p) for p in undistorted_pixels(inp, rows))
-    K1, K2 = _skew_free(inp.camera1), _skew_free(inp.camera2)
+    K1, K2 = skew_free(inp.camera1), skew_free(inp.camera2)
     R0, t0 = np.asarray(pose.R), np.asarray(pose.t) / np.linalg.norm(pose.t)
     b1 = np.cross(t0, [1.0, 0, 0] if abs(t0[0]) < 0.9 else [0, 1.0, 0])
     b1 /= np.linalg.norm(b1)
@@ -71,6 +71,30 @@ def pose_uncertainty(inp: Inputs, distinct: np.ndarray) -> dict:
     std = lambda block: float(np.degrees(np.sqrt(max(np.linalg.eigvalsh(block).max(), 0.0))))  # noqa: E731
     out["rotation_std_deg"] = min(std(cov[:3, :3]), 180.0)
     out["translation_std_deg"] = min(std(cov[3:, 3:]), 180.0)
+    return out
+
+
+def intrinsics_metrics(inp: Inputs) -> dict:
+    """What K alone says, whatever the scene: where the principal point lies and the pixel aspect.
+
+    ``principal_point_offset``: the larger of ``|cx - w/2| / w`` and ``|cy - h/2| / h`` over both
+    cameras (0 at the centre, 0.5 on the border, above 0.5 outside the image); ``focal_aspect``: the
+    larger of ``fx / fy`` and ``fy / fx`` over both cameras (1 for square pixels).
+    """
+    out = {"principal_point_offset": None, "focal_aspect": None}
+    if not inp.calibrated:
+        return out
+    offsets, aspects = [], []
+    for cam, size in ((inp.camera1, inp.size1), (inp.camera2, inp.size2)):
+        K = np.asarray(cam.K, dtype=np.float64)
+        if K[0, 0] > 0 and K[1, 1] > 0:
+            aspects.append(max(K[0, 0] / K[1, 1], K[1, 1] / K[0, 0]))
+        size = cam.image_size or size
+        if size is not None:
+            w, h = float(size[0]), float(size[1])
+            offsets.append(max(abs(K[0, 2] - w / 2) / w, abs(K[1, 2] - h / 2) / h))
+    out["principal_point_offset"] = max(offsets) if offsets else None
+    out["focal_aspect"] = max(aspects) if aspects else None
     return out
 
 

@@ -8,15 +8,20 @@ from epipolar.results import Reason
 ACTIONS: dict[str, str] = {
     "units": "Pass pixel coordinates and a pixel threshold (threshold_px); normalized coordinates never "
     "enter the API.",
-    "enough_matches": "Raise the feature budget (max_features) or try features='sift'; check that the images "
-    "show the same scene.",
+    "intrinsics": "Check K: the order fx, fy, cx, cy, and that it belongs to this image size (scale K with "
+    "the image).",
+    "enough_matches": "Raise the feature budget (max_features){sift}; check that the images show the same "
+    "scene.",
     "model_found": "No model was found: raise the feature budget, try another detector, or choose a pair "
     "with more overlap.",
     "motion": "The images are (nearly) identical: choose frames further apart.",
+    "small_motion": "Almost nothing moves between the images: choose frames further apart.",
+    "matching": "Matching failed although both images have texture: raise max_features or max_image_side "
+    "(None: full resolution), or loosen the ratio test with cross_check=True.",
     "watermark": "Mask the static overlay (logo, timestamp, border) before matching, or crop it away.",
-    "enough_inliers": "Few inliers: raise the feature budget or try features='sift'.",
-    "inlier_ratio": "Low inlier ratio: check that the images overlap, try features='sift' or a stricter "
-    "ratio test, or choose another frame pair.",
+    "enough_inliers": "Few inliers: raise the feature budget{sift}.",
+    "inlier_ratio": "Low inlier ratio: check that the images overlap, try a stricter ratio test{sift}, or "
+    "choose another frame pair.",
     "residuals": "Inlier residuals pile up at the threshold: undistort first if the lens is not corrected, "
     "or loosen threshold_px (or downscale with max_image_side and retry).",
     "coverage": "Inliers are clustered: raise the feature budget, or choose a pair whose overlap covers "
@@ -37,7 +42,7 @@ ACTIONS: dict[str, str] = {
     "focal": "The focal length implied by F disagrees with K: check the intrinsics (units, image scaling, "
     "which camera is which).",
     "distortion": "Residuals grow with the radius: calibrate the distortion and undistort first.",
-    "repeated_texture": "Repeated texture: use cross_check=True, a stricter ratio, or features='sift'.",
+    "repeated_texture": "Repeated texture: use cross_check=True or a stricter ratio{sift}.",
     "second_motion": "A second motion is present: mask moving objects, or use the second model's inliers "
     "separately.",
     "prior": "The pose disagrees with the expected one: check the calibration, the image pairing and order.",
@@ -54,6 +59,11 @@ def configuration(by_check: dict[str, Reason], metrics: dict, calibrated: bool) 
         return "degenerate"
     if failed("watermark"):
         return "watermark"
+    if failed("small_motion"):
+        return "small_motion"
+    if failed("matching"):
+        # Textured images whose matches did not survive: the matcher failed, not the overlap.
+        return "matching_failed"
     hard = [by_check.get(n) for n in ("enough_inliers", "inlier_ratio")]
     if any(r is not None and r.passed is False and r.severity == "fail" for r in hard):
         # Enough matches, but no model explains more of them than chance would: different scenes.
@@ -78,8 +88,10 @@ def verdict(reasons: list[Reason]) -> str:
     return "weak" if failed else "reliable"
 
 
-def actions(reasons: list[Reason]) -> tuple[str, ...]:
+def actions(reasons: list[Reason], detector: str | None = None) -> tuple[str, ...]:
+    """What to try next, hard failures first; SIFT is suggested only when another detector ran."""
     failed = [r for r in reasons if r.passed is False]
     # Hard failures first: they decide the verdict.
     ordered = [r for r in failed if r.severity == "fail"] + [r for r in failed if r.severity == "warn"]
-    return tuple(dict.fromkeys(ACTIONS[r.check] for r in ordered if r.check in ACTIONS))
+    sift = "" if detector in ("sift", "none", None) else " or try features='sift'"
+    return tuple(dict.fromkeys(ACTIONS[r.check].format(sift=sift) for r in ordered if r.check in ACTIONS))

@@ -36,13 +36,35 @@ def motion(m: dict, opts: DiagnosisOptions) -> Reason:
     return Reason("motion", flow, opts.min_median_flow_px, ok, text)
 
 
+def small_motion(m: dict, opts: DiagnosisOptions) -> Reason:
+    """Nearly identical images: most matches (``watermark_min_share``) move less than ``stationary_max_px``.
+
+    COLMAP's stationary bound (4 px) applied to the whole image: such a pair has almost no baseline,
+    so F / E are poorly conditioned; it is not a watermark (nothing stands still *against* a moving
+    rest).
+    """
+    share = m.get("stationary_share")
+    if share is None:
+        return Reason("small_motion", None, opts.watermark_min_share, None, "Skipped: no matches.", "warn")
+    ok = share < opts.watermark_min_share
+    text = f"{share:.0%} of the matches move less than {opts.stationary_max_px:g} px" + (
+        "."
+        if ok
+        else f" (at least {opts.watermark_min_share:.0%}): the images are nearly identical, too little "
+        "motion for a trustworthy geometry."
+    )
+    return Reason("small_motion", share, opts.watermark_min_share, ok, text, severity="warn")
+
+
 def watermark(m: dict, opts: DiagnosisOptions) -> Reason:
-    """Stationary matches along the border: a static overlay (logo, timestamp) matched to itself.
+    """Border matches that stand still while the rest of the image moves: a static overlay.
 
     COLMAP's test (TwoViewGeometryOptions: watermark_border_size 0.1, watermark_min_inlier_ratio 0.7,
-    4 px): its WATERMARK label needs most border matches to be explained by (almost) no motion.
+    4 px): most border matches are explained by (almost) no motion. Unlike COLMAP it also asks that
+    most matches inside the border move: otherwise the whole pair barely moves (``small_motion``).
     """
     share, n = m.get("border_stationary_share"), m.get("border_matches", 0)
+    inside = m.get("interior_stationary_share")
     if share is None or n < opts.min_inliers:
         return Reason(
             "watermark",
@@ -52,11 +74,14 @@ def watermark(m: dict, opts: DiagnosisOptions) -> Reason:
             f"Skipped: {n} matches in the image border, too few to test for a static overlay.",
             severity="fail",
         )
-    ok = share < opts.watermark_min_share
+    # The rest must move: at most half of the interior matches stationary.
+    ok = share < opts.watermark_min_share or (inside is not None and inside > 0.5)
     text = (
-        f"{share:.0%} of the {n} border matches are stationary."
+        f"{share:.0%} of the {n} border matches are stationary"
+        + ("" if inside is None else f", {inside:.0%} of the interior ones")
+        + "."
         if ok
-        else f"{share:.0%} of the {n} border matches do not move: a static overlay (watermark, timestamp, "
+        else f"{share:.0%} of the {n} border matches do not move while the rest does: a static overlay (watermark, timestamp, "
         "vignette) is matched to itself."
     )
     return Reason("watermark", share, opts.watermark_min_share, ok, text)
@@ -100,3 +125,28 @@ def inlier_ratio(m: dict, opts: DiagnosisOptions) -> Reason:
         else f"Inlier ratio {ratio:.0%} is below {opts.weak_inlier_ratio:.0%}: many wrong matches."
     )
     return Reason("inlier_ratio", ratio, opts.weak_inlier_ratio, ok, text, severity="warn")
+
+
+def matching(m: dict, opts: DiagnosisOptions) -> Reason:
+    """Too little evidence although the images are textured: matching failed, not the overlap.
+
+    Asked only when the evidence gates failed hard. Texture: both images have at least
+    ``20 * min_inliers`` keypoints (the inliers any model needs at a 5 % match rate). Then it is
+    matching that failed when few keypoints kept a match (under ``min_match_survival_share``: the ratio
+    test rejected nearly all of them, as on repeated structure or at too low a resolution) or when the
+    model does hold ``min_inliers`` (more than chance: the images do overlap, the matches are poor).
+    """
+    kp = [m.get("num_keypoints1"), m.get("num_keypoints2")]
+    survival, n_in = m.get("match_survival_share"), m.get("num_inliers") or 0
+    if None in kp or survival is None:
+        return Reason(
+            "matching", None, None, None, "Skipped: keypoint counts unknown (matches given).", "info"
+        )
+    textured = min(kp) >= 20 * opts.min_inliers
+    failed = textured and (survival < opts.min_match_survival_share or n_in >= opts.min_inliers)
+    text = f"{min(kp)} keypoints in the poorer image, {survival:.1%} of them matched, {n_in} inliers" + (
+        ": the images are textured and overlap evidence exists, so matching failed (not the overlap)."
+        if failed
+        else "."
+    )
+    return Reason("matching", survival, opts.min_match_survival_share, not failed, text)

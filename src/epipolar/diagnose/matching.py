@@ -4,36 +4,33 @@ from __future__ import annotations
 
 import numpy as np
 
-from epipolar.backends import BACKENDS, RansacSettings
 from epipolar.config import DiagnosisOptions
 from epipolar.diagnose.metrics import Inputs
-from epipolar.estimate import fit_fundamental
+from epipolar.diagnose.motions import SecondMotion, find_second_motion
 from epipolar.results import Reason
 
-SECOND_MODEL_ITERATIONS = 600
 
-
-def second_motion_metrics(inp: Inputs, distinct: np.ndarray, opts: DiagnosisOptions) -> dict:
-    """Fit F again on the outliers; strong support means a second rigid motion (a moving object)."""
-    out = {"second_model_inliers": None}
-    primary = inp.primary
+def second_motion_metrics(inp: Inputs, distinct: np.ndarray, opts: DiagnosisOptions) -> tuple[dict, SecondMotion | None]:
+    """The second-motion search (``diagnose.motions``) beside F, and its numbers."""
+    out = {"second_model_inliers": None, "second_model_chance": None, "second_model_significance": None}
+    primary = inp.primary if inp.calibrated else inp.models.get("F")
     if primary is None or not primary.ok:
-        return out
-    # Clear outliers only: matches just over the threshold belong to the first motion (same geometry,
-    # larger noise) and would hand a refit the first model again.
-    rest = np.flatnonzero(distinct & (primary.residuals > opts.second_model_factor * primary.threshold_px))
-    if rest.size < max(opts.min_inliers, 8):
-        out["second_model_inliers"] = 0
-        return out
-    backend = primary.backend if primary.backend in BACKENDS else None
-    # A motion worth reporting holds at least half of these matches; 7-point samples then find it with
-    # 99 % confidence in log(0.01) / log(1 - 0.5^7) = 588 iterations, so 600 are enough (and cheap).
-    settings = RansacSettings(seed=0, confidence=0.99, max_iterations=SECOND_MODEL_ITERATIONS)
-    fit = fit_fundamental(
-        inp.matches.pts1[rest], inp.matches.pts2[rest], primary.threshold_px, backend, settings
-    )
-    out["second_model_inliers"] = fit.num_inliers if fit.ok else 0
-    return out
+        return out, None
+    pts1, pts2 = inp.matches.pts1, inp.matches.pts2
+    F1 = np.asarray(primary.matrix)
+    if primary.kind == "E":
+        # Calibrated: search in undistorted pixels with E's F, as E was scored (a raw-pixel F does not
+        # fit a distorted lens, and its misfit would look like a second motion).
+        from epipolar.diagnose.camera_metrics import skew_free, undistorted_pixels
+        from epipolar.geometry import fundamental_from_essential
+
+        pts1, pts2 = undistorted_pixels(inp, np.arange(len(inp.matches)))
+        F1 = fundamental_from_essential(F1, skew_free(inp.camera1), skew_free(inp.camera2))
+    found = find_second_motion(pts1, pts2, F1, primary.threshold_px, distinct, opts, primary.backend)
+    out["second_model_inliers"] = found.num_inliers
+    out["second_model_chance"] = found.chance
+    out["second_model_significance"] = float(found.significance) if found.F is not None else None
+    return out, found
 
 
 def repeated_texture(m: dict, opts: DiagnosisOptions) -> Reason:
@@ -55,17 +52,23 @@ def repeated_texture(m: dict, opts: DiagnosisOptions) -> Reason:
 
 
 def second_motion(m: dict, opts: DiagnosisOptions) -> Reason:
-    n2 = m.get("second_model_inliers")
+    """Significantly more exclusive matches on a second F than shuffled matches give: a moving object."""
+    n2, chance, z = (m.get(k) for k in ("second_model_inliers", "second_model_chance", "second_model_significance"))
     if n2 is None:
         return Reason(
             "second_motion", None, None, None, "Skipped: no primary model or check disabled.", "warn"
         )
-    need = max(opts.weak_inliers, int(np.ceil(opts.min_second_model_share * m["num_inliers"])))
-    ok = n2 < need
-    text = f"A second F on the outliers keeps {n2} matches (a second motion needs {need})" + (
-        "." if ok else ": part of the scene moves differently (moving objects) or two surfaces compete."
+    if z is None:
+        text = "No second F could be fitted on the matches off the primary model."
+        return Reason("second_motion", 0.0, opts.second_model_significance, True, text, severity="warn")
+    ok = z < opts.second_model_significance or n2 < opts.min_inliers
+    text = (
+        f"A second F explains {n2} matches the primary does not; shuffled matches give {chance:.0f} "
+        f"({z:+.1f} standard deviations, a second motion needs {opts.second_model_significance:g} and "
+        f"{opts.min_inliers} matches)"
     )
-    return Reason("second_motion", n2, need, ok, text, severity="warn")
+    text += "." if ok else ": part of the scene moves differently (a moving object); the model describes one motion."
+    return Reason("second_motion", z, opts.second_model_significance, ok, text, severity="warn")
 
 
 def prior(m: dict, given: bool, opts: DiagnosisOptions) -> Reason:

@@ -91,8 +91,11 @@ def basic_metrics(inp: Inputs, distinct: np.ndarray) -> dict:
         residuals = primary.residuals[primary.inliers & distinct]
         m["median_sampson_px"] = float(np.median(residuals))
         m["p90_sampson_px"] = float(np.percentile(residuals, 90))
-        if m["num_inliers_H"] is not None:
-            m["h_inlier_ratio"] = m["num_inliers_H"] / num_inliers
+    # H competes with F, never with E: a wrong K shrinks E's inliers, and H would then seem to keep
+    # "more than all" of them (a plane that is not there).
+    base = m["num_inliers_F"] if _usable(models.get("F")) else num_inliers
+    if m["num_inliers_H"] is not None and base:
+        m["h_inlier_ratio"] = m["num_inliers_H"] / base
     if pose is not None and len(pose.in_front):
         # A point whose rays meet at less than the angle the inlier threshold subtends has its depth
         # sign set by noise (far points, or near the epipole in forward motion): cheirality counts the rest.
@@ -126,6 +129,10 @@ def parallax_deg(pose: Pose) -> float | None:
         return None
     rank = min(PARALLAX_RANK, angles.size // 4)
     return float(angles[rank])
+
+
+def _usable(fit: ModelFit | None) -> bool:
+    return fit is not None and fit.ok
 
 
 def _count(fit: ModelFit | None, distinct: np.ndarray) -> int | None:
@@ -171,13 +178,15 @@ def one_to_one_mask(matches: Matches) -> np.ndarray:
 
 
 def off_plane_metrics(inp: Inputs, distinct: np.ndarray, opts: DiagnosisOptions) -> dict:
-    """Primary-model inliers that H misses by far: the parallax a plane (or a rotation) cannot explain.
+    """F's inliers that H misses by far: the parallax a plane (or a rotation) cannot explain.
 
-    Only one-to-one correspondences count: many-to-one matches onto copies of repeated structure lie
+    F, not E, is H's competitor: E's inliers depend on K, and a wrong K must not make a plane. Only
+    one-to-one correspondences count: many-to-one matches onto copies of repeated structure lie
     off H too, and F's free epipole absorbs them (docs/benchmarks.md: 60-75 % of SIFT's off-H inliers
     on the planar pairs).
     """
-    primary, H = inp.primary, inp.models.get("H")
+    F, H = inp.models.get("F"), inp.models.get("H")
+    primary = F if _usable(F) else inp.primary
     out = {"off_plane_inliers": None, "off_plane_share": None}
     if primary is None or H is None or not primary.ok or not H.ok:
         return out
@@ -234,7 +243,12 @@ def motion_metrics(inp: Inputs, distinct: np.ndarray, opts: DiagnosisOptions) ->
     """Stationary matches, overall and in the image border (COLMAP's watermark test region)."""
     m = inp.matches
     flow = np.linalg.norm(m.pts2 - m.pts1, axis=1)[distinct]
-    out = {"stationary_share": None, "border_matches": 0, "border_stationary_share": None}
+    out = {
+        "stationary_share": None,
+        "border_matches": 0,
+        "border_stationary_share": None,
+        "interior_stationary_share": None,
+    }
     if flow.size == 0:
         return out
     stationary = flow <= opts.stationary_max_px
@@ -246,14 +260,20 @@ def motion_metrics(inp: Inputs, distinct: np.ndarray, opts: DiagnosisOptions) ->
     out["border_matches"] = int(np.count_nonzero(border))
     if border.any():
         out["border_stationary_share"] = float(np.mean(stationary[border]))
+    if (~border).any():
+        out["interior_stationary_share"] = float(np.mean(stationary[~border]))
     return out
 
 
 def matching_metrics(inp: Inputs, distinct: np.ndarray) -> dict:
     """Many-to-one share (several matches onto one keypoint of image 2) and ambiguous ratio-test share."""
     m = inp.matches
-    out = {"many_to_one_share": None, "ambiguous_share": None}
+    out = {"many_to_one_share": None, "ambiguous_share": None, "match_survival_share": None}
     n = int(np.count_nonzero(distinct))
+    keypoints = [m.counts.get(k) for k in ("keypoints1", "keypoints2")]
+    if None not in keypoints and min(keypoints) > 0:
+        # Texture evidence for "matching failed" vs "no overlap": matches kept per keypoint.
+        out["match_survival_share"] = n / min(keypoints)
     if n == 0:
         return out
     idx2 = m.indices[distinct, 1]
@@ -270,7 +290,12 @@ def matching_metrics(inp: Inputs, distinct: np.ndarray) -> dict:
 
 def compute_metrics(inp: Inputs, opts: DiagnosisOptions) -> dict:
     """Every metric the checks read; the extra families only when ``opts.extra_checks``."""
-    from epipolar.diagnose.camera_metrics import calibration_metrics, pose_uncertainty, prior_metrics
+    from epipolar.diagnose.camera_metrics import (
+        calibration_metrics,
+        intrinsics_metrics,
+        pose_uncertainty,
+        prior_metrics,
+    )
 
     distinct = distinct_mask(inp.matches)
     metrics = basic_metrics(inp, distinct)
@@ -283,5 +308,6 @@ def compute_metrics(inp: Inputs, opts: DiagnosisOptions) -> dict:
         metrics.update(matching_metrics(inp, distinct))
         metrics.update(pose_uncertainty(inp, distinct))
         metrics.update(calibration_metrics(inp, distinct))
+        metrics.update(intrinsics_metrics(inp))
         metrics.update(prior_metrics(inp))
     return metrics

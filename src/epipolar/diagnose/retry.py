@@ -16,7 +16,10 @@ _SCENE = {
     "parallax",
     "prior",
     "units",
+    "small_motion",
+    "intrinsics",
 }
+_NO_RETRY = ("degenerate", "small_motion", "watermark", "no_overlap")
 _RANK = {"reliable": 0, "weak": 1, "unreliable": 2}
 
 
@@ -26,11 +29,14 @@ def retry_overrides(diagnosis: Diagnosis, opts: AnalyzeOptions, matches_given: b
     - too little evidence (matches, inliers, model, coverage, pose uncertainty): a richer detector
       (ORB -> SIFT) or twice the feature budget;
     - residuals piled up at the threshold: twice the threshold;
-    - repeated texture: mutual nearest neighbours only (cross_check).
+    - repeated texture: mutual nearest neighbours only (cross_check);
+    - matching failed on textured images: a larger working side, or a looser mutual matcher.
     Scene-level failures (identical images, plane, rotation, parallax, prior) and misuse are not retried.
     """
     failed = {r.check for r in diagnosis.failed if r.severity != "info"}
-    if not failed or failed & _SCENE or diagnosis.configuration in ("degenerate", "watermark", "no_overlap"):
+    if diagnosis.configuration == "matching_failed" and not matches_given:
+        return _rematch(opts) or None
+    if not failed or failed & _SCENE or diagnosis.configuration in _NO_RETRY:
         return None
     # More and better-spread inliers also shrink the pose uncertainty.
     evidence = {
@@ -50,6 +56,23 @@ def retry_overrides(diagnosis: Diagnosis, opts: AnalyzeOptions, matches_given: b
     if "repeated_texture" in failed and not matches_given and not opts.cross_check:
         return {"cross_check": True}
     return None
+
+
+def _rematch(opts: AnalyzeOptions) -> dict[str, Any]:
+    """Textured images whose matching failed: more detail first, then a looser but mutual matcher.
+
+    Each change is one the current options do not already have: full resolution with twice the
+    features, else Lowe's looser 0.9 ratio with cross-check (mutual
+    nearest neighbours keep it honest), else twice the features.
+    """
+    budget = min(2 * opts.max_features, 32000)
+    if opts.max_image_side is not None:
+        return {"max_image_side": None, "max_features": budget}
+    if opts.ratio is not None and opts.ratio < 0.9:
+        return {"ratio": 0.9, "cross_check": True}
+    if budget > opts.max_features:
+        return {"max_features": budget}
+    return {"cross_check": True} if not opts.cross_check else {}
 
 
 def better(first: Diagnosis, second: Diagnosis) -> bool:

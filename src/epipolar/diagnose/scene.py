@@ -9,7 +9,7 @@ from epipolar.results import Reason
 def homography(m: dict, calibrated: bool, opts: DiagnosisOptions) -> Reason:
     """H beside F / E: is the scene a plane (or the camera rotation-only)?
 
-    Planar when H keeps more than ``max_h_inlier_ratio`` of the primary model's inliers (COLMAP's
+    Planar when H keeps more than ``max_h_inlier_ratio`` of F's inliers (never E's: they depend on K; COLMAP's
     ``max_H_inlier_ratio = 0.8``) and the one-to-one inliers clearly off H (more than
     ``off_plane_factor`` H thresholds) are fewer than ``min_inliers`` and less than
     ``max_off_plane_share`` of the inliers. On a plane every ``F = [e']x H`` fits, so F's free epipole

@@ -1,0 +1,121 @@
+"""A second rigid motion: sequential F fitting with re-assignment, tested against shuffled matches.
+
+After the primary F, the matches it explains (Sampson distance within its threshold ``t``) are its
+structure. A second F is fitted on the rest, in a looser band of ``b = second_model_band * t`` (a
+moving object's matches are usually noisier, and the test below is run in the same band, so the band
+does not bias it). Then both models are re-fitted on the matches each explains better than the other
+(two rounds, the K-means step of multi-model fitting, e.g. Isack & Boykov 2012 without the spatial
+term), so that a primary F that absorbed part of the second object gives those matches back.
+
+Significance follows the data: the same fit on the same candidate points with their correspondences
+shuffled (``pts2`` permuted) measures how many matches a best-of-RANSAC F collects by chance from
+this many points spread like these. A second motion has ``second_model_significance`` Poisson
+standard deviations more exclusive matches than that (and at least ``min_inliers``). Every fit
+samples uniformly (``progressive=False``): the verdict must not depend on the order of the matches.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from epipolar.backends import BACKENDS, RansacSettings
+from epipolar.config import DiagnosisOptions
+from epipolar.estimate import fit_fundamental
+from epipolar.geometry import sampson_distance
+
+#: RANSAC iterations of every fit here: LO-RANSAC finds a structure holding a fifth of the
+#: candidates well within them, and the chance fits use the same budget, so it cancels in the test.
+ITERATIONS = 2000
+#: Re-assignment rounds and shuffled fits (their mean is the chance level).
+ROUNDS = 2
+SHUFFLES = 8
+
+
+@dataclass(frozen=True)
+class SecondMotion:
+    """The second rigid motion found among the matches (whether significant or not).
+
+    Attributes:
+        F: (3, 3) fundamental matrix of the second motion (pixels of the input images), or None.
+        inliers: (N,) bool over all matches: explained by the second F within the band and not by
+            the (re-fitted) primary F within its threshold.
+        chance: mean exclusive count of the same fit on shuffled correspondences.
+        band_px: the band the second F was fitted and counted in, px.
+    """
+
+    F: np.ndarray | None
+    inliers: np.ndarray
+    chance: float
+    band_px: float
+
+    @property
+    def num_inliers(self) -> int:
+        return int(np.count_nonzero(self.inliers))
+
+    @property
+    def significance(self) -> float:
+        """(exclusive count - chance) / sqrt(chance): Poisson standard deviations above chance."""
+        return (self.num_inliers - self.chance) / np.sqrt(max(self.chance, 1.0))
+
+
+def _fit(pts1: np.ndarray, pts2: np.ndarray, band: float, backend: str | None, seed: int) -> np.ndarray | None:
+    if len(pts1) < 8:
+        return None
+    settings = RansacSettings(seed=seed, confidence=0.999, max_iterations=ITERATIONS, progressive=False)
+    fit = fit_fundamental(pts1, pts2, band, backend, settings)
+    return np.asarray(fit.matrix) if fit.ok else None
+
+
+def find_second_motion(
+    pts1: np.ndarray,
+    pts2: np.ndarray,
+    F1: np.ndarray,
+    threshold_px: float,
+    keep: np.ndarray,
+    opts: DiagnosisOptions,
+    backend: str | None = None,
+) -> SecondMotion:
+    """Search the matches ``keep`` (distinct ones) for a second motion beside ``F1``.
+
+    Args:
+        pts1, pts2: (N, 2) pixels of all matches.
+        F1: (3, 3) primary fundamental matrix (pixels).
+        threshold_px: the primary's inlier threshold, px.
+        keep: (N,) bool, the matches to use (distinct correspondences).
+        opts: ``second_model_band``.
+        backend: estimator name (None: the default).
+    """
+    backend = backend if backend in BACKENDS else None
+    band = opts.second_model_band * threshold_px
+    rows = np.flatnonzero(keep)
+    p1, p2 = pts1[rows], pts2[rows]
+    r1 = sampson_distance(F1, p1, p2)
+    none = SecondMotion(None, np.zeros(len(pts1), dtype=bool), 0.0, band)
+    F2 = _fit(p1[r1 > threshold_px], p2[r1 > threshold_px], band, backend, seed=0)
+    if F2 is None:
+        return none
+    for _ in range(ROUNDS):
+        r2 = sampson_distance(F2, p1, p2)
+        mine, theirs = (r1 <= band) & (r1 <= r2), (r2 <= band) & (r2 < r1)
+        F1 = _fit(p1[mine], p2[mine], band, backend, seed=0)
+        F2 = _fit(p1[theirs], p2[theirs], band, backend, seed=0)
+        if F1 is None or F2 is None:
+            return none
+        r1 = sampson_distance(F1, p1, p2)
+    exclusive = (sampson_distance(F2, p1, p2) <= band) & (r1 > threshold_px)
+    inliers = np.zeros(len(pts1), dtype=bool)
+    inliers[rows[exclusive]] = True
+    return SecondMotion(F2, inliers, _chance(p1[r1 > threshold_px], p2[r1 > threshold_px], band, backend), band)
+
+
+def _chance(p1: np.ndarray, p2: np.ndarray, band: float, backend: str | None) -> float:
+    """Mean count of a best-of-RANSAC F on these points with shuffled correspondences."""
+    rng = np.random.default_rng(0)
+    counts = []
+    for k in range(SHUFFLES):
+        q = p2[rng.permutation(len(p2))]
+        F = _fit(p1, q, band, backend, seed=k)
+        counts.append(0 if F is None else int(np.count_nonzero(sampson_distance(F, p1, q) <= band)))
+    return float(np.mean(counts))
