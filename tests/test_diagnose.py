@@ -434,3 +434,119 @@ def test_an_uncertain_translation_with_real_parallax_is_not_called_panoramic():
     assert rotation_only({**m, "parallax_deg": 0.3}, opts).passed is False
     assert rotation_only({**m, "parallax_deg": None}, opts).passed is False  # nothing else to go on
     assert rotation_only({**m, "rotation_homography_deviation": 0.01}, opts).passed is False
+
+
+# --- the right cause: K plausibility, small motion, matching failed, several motions ---
+
+
+def _scene_for_k():
+    return make_scene(seed=21, n_points=400, noise_px=0.3, rotation_deg=20.0, depth_range=(3.0, 15.0))
+
+
+def test_focal_far_too_small_is_flagged_by_k_checks_and_not_planar():
+    s = _scene_for_k()
+    wrong = np.array(s.K1, dtype=float)
+    wrong[0, 0] /= 2.8
+    wrong[1, 1] /= 2.8
+    d = run(s.pts1, s.pts2, Camera(K=wrong, image_size=SIZE)).diagnosis
+    assert d.verdict != "reliable"
+    assert d.configuration not in ("planar", "panoramic", "planar_or_panoramic")
+    # H is compared with F's inliers, which K does not change: the scene keeps its depth.
+    assert d.metrics["h_inlier_ratio"] < 0.8
+    failed = {r.check for r in d.failed}
+    assert failed & {"e_vs_f", "focal"}, [r.message for r in d.reasons]
+    assert any("intrinsics" in a or "K" in a for a in d.actions)
+
+
+def test_intrinsics_in_the_wrong_order_put_the_principal_point_outside_and_fail():
+    s = _scene_for_k()
+    fx, fy, cx, cy = s.K1[0, 0], s.K1[1, 1], s.K1[0, 2], s.K1[1, 2]
+    # Given as (cx, cy, fx, fy): the principal point (800, 800) lies below a 1024x768 image.
+    shuffled = Camera.from_intrinsics(cx, cy, fx, fy, image_size=SIZE)
+    d = run(s.pts1, s.pts2, shuffled).diagnosis
+    r = d.reason("intrinsics")
+    assert r.passed is False and r.severity == "fail" and "outside the image" in r.message
+    assert d.verdict == "unreliable"
+    assert d.actions[0] == ACTIONS["intrinsics"]
+    good = run(s.pts1, s.pts2, Camera(K=s.K1, image_size=SIZE)).diagnosis
+    assert good.reason("intrinsics").passed is True and good.verdict == "reliable"
+
+
+def test_off_centre_principal_point_and_non_square_pixels_warn():
+    s = _scene_for_k()
+    K = np.array(s.K1, dtype=float)
+    K[0, 2] = 0.8 * SIZE[0]  # 30 % of the width from the centre, still inside
+    d = run(s.pts1, s.pts2, Camera(K=K, image_size=SIZE)).diagnosis
+    r = d.reason("intrinsics")
+    assert r.passed is False and r.severity == "warn" and d.verdict != "reliable"
+    K = np.array(s.K1, dtype=float)
+    K[1, 1] *= 1.6
+    r = run(s.pts1, s.pts2, Camera(K=K, image_size=SIZE)).diagnosis.reason("intrinsics")
+    assert r.passed is False and "fx / fy" in r.message
+
+
+def test_intrinsics_are_checked_on_a_plane_too_and_focal_says_why_it_skips():
+    s = make_scene(seed=3, n_points=300, noise_px=0.3, outlier_ratio=0.1, planar=True, baseline=2.0)
+    shuffled = Camera.from_intrinsics(s.K1[0, 2], s.K1[1, 2], s.K1[0, 0], s.K1[1, 1], image_size=SIZE)
+    d = run(s.pts1, s.pts2, shuffled).diagnosis
+    assert d.reason("intrinsics").passed is False and d.verdict == "unreliable"
+    good = run(s.pts1, s.pts2, Camera(K=s.K1, image_size=SIZE)).diagnosis
+    assert good.configuration == "planar"
+    assert good.reason("focal").passed is None and "not measurable" in good.reason("focal").message
+
+
+def test_nearly_identical_pair_is_small_motion_not_watermark():
+    s = make_scene(seed=5, n_points=400)
+    # The same points seen after a tiny rigid motion: 2 mrad of rotation and 1 cm of translation.
+    R, t = rotation_from_axis_angle(np.array([0.0, 0.002, 0.0])), np.array([0.01, 0.0, 0.0])
+    X2 = s.points3d @ R.T + t
+    pts2 = X2 @ s.K1.T
+    pts2 = pts2[:, :2] / pts2[:, 2:] + np.random.default_rng(5).normal(0, 0.2, (400, 2))
+    flow = np.linalg.norm(pts2 - s.pts1, axis=1)
+    assert np.median(flow) > 0.5 and np.mean(flow < 4) > 0.9
+    d = run(s.pts1, pts2).diagnosis
+    assert d.configuration == "small_motion", [r.message for r in d.failed]
+    assert d.reason("small_motion").passed is False and d.reason("watermark") is None
+    assert d.verdict != "reliable" and ACTIONS["small_motion"] in d.actions
+
+
+def test_matching_failed_on_textured_images_is_its_own_label_and_is_retried(rendered_pair):
+    p = rendered_pair
+    # A ratio bound this strict rejects nearly every match of a well-textured pair.
+    once = analyze(p.image1, p.image2, p.K, ratio=0.05, max_image_side=None)
+    d = once.diagnosis
+    assert d.configuration == "matching_failed", [r.message for r in d.failed]
+    assert d.reason("matching").passed is False
+    assert not any("features='sift'" in a for a in d.actions)  # SIFT already ran
+    from epipolar.config import make_options
+    from epipolar.diagnose.retry import retry_overrides
+
+    change = retry_overrides(d, make_options(ratio=0.05, max_image_side=None), matches_given=False)
+    assert change == {"ratio": 0.9, "cross_check": True}
+    change = retry_overrides(d, make_options(ratio=0.05), matches_given=False)
+    assert change["max_image_side"] is None and change["max_features"] == 4000
+    result = analyze(p.image1, p.image2, p.K, ratio=0.05, max_image_side=None, retry=True)
+    assert [a["configuration"] for a in result.diagnosis.attempts][0] == "matching_failed"
+    assert result.verdict == "reliable"
+
+
+def test_second_motion_returns_its_model_and_inliers():
+    a = make_scene(seed=31, n_points=300, noise_px=0.3, rotation_deg=6.0)
+    b = make_scene(seed=32, n_points=120, noise_px=0.3, rotation_deg=12.0)
+    x = (b.pts1 - b.K1[:2, 2]) / b.K1[0, 0] * a.K1[0, 0] + a.K1[:2, 2]
+    y = (b.pts2 - b.K2[:2, 2]) / b.K2[0, 0] * a.K1[0, 0] + a.K1[:2, 2]
+    d = run(np.vstack([a.pts1, x]), np.vstack([a.pts2, y])).diagnosis
+    assert d.reason("second_motion").passed is False and d.verdict == "weak"
+    assert d.second_model is not None and d.second_model.shape == (3, 3)
+    # The second model's inliers are (nearly all) the second object's matches.
+    truth = np.r_[np.zeros(300, bool), np.ones(120, bool)]
+    assert np.mean(truth[d.second_inliers]) > 0.95 and d.second_inliers[truth].mean() > 0.8
+    assert json.loads(json.dumps(d.to_dict()))["second_model"]["num_inliers"] == d.second_inliers.sum()
+
+
+def test_one_rigid_motion_with_outliers_is_no_second_motion():
+    for seed in range(4):
+        s = make_scene(seed=seed, n_points=400, noise_px=0.5, outlier_ratio=0.5, rotation_deg=8.0)
+        d = run(s.pts1, s.pts2).diagnosis
+        assert d.reason("second_motion").passed is True, d.reason("second_motion")
+        assert d.second_model is None
