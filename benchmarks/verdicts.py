@@ -126,7 +126,7 @@ class Detection:
 
     @property
     def key(self) -> str:
-        return f"{self.features}-{self.max_features}-{self.max_image_side or 'full'}"
+        return f"{self.features}-{self.max_features}-{self.max_image_side or 'full'}-v2"
 
     def options(self) -> dict:
         return {
@@ -152,6 +152,7 @@ def cached_matches(case: Case, detection: Detection) -> tuple[Matches, float]:
             str(z["detector"]),
             str(z["matcher"]),
             counts,
+            float(z["working_scale"]),
         )
         return found, float(z["seconds"])
     result = analyze(case.image1, case.image2, case.camera1, case.camera2, **detection.options())
@@ -169,6 +170,7 @@ def cached_matches(case: Case, detection: Detection) -> tuple[Matches, float]:
         matcher=m.matcher,
         count_keys=np.array(list(m.counts), dtype=str),
         count_values=np.array(list(m.counts.values()), dtype=np.int64),
+        working_scale=m.working_scale,
         seconds=seconds,
     )
     return m, seconds

@@ -20,9 +20,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from epipolar.backends import BACKENDS, RansacSettings
+from epipolar.estimation.backends import BACKENDS, RansacSettings
 from epipolar.config import DiagnosisOptions
-from epipolar.estimate import fit_fundamental
+from epipolar.estimation.fits import fit_fundamental
 from epipolar.geometry import sampson_distance
 
 #: RANSAC iterations of every fit here: LO-RANSAC finds a structure holding a fifth of the
