@@ -36,7 +36,15 @@ from pathlib import Path
 import numpy as np
 
 from epipolar import analyze
-from epipolar.bench.datasets import kitti_pairs, scannet_pairs, strecha_pairs
+from epipolar.bench.datasets import (
+    ADELAIDE_MULTI_MOTION,
+    ADELAIDE_MULTI_PLANE,
+    ADELAIDE_SINGLE_MOTION,
+    adelaide_scene,
+    kitti_pairs,
+    scannet_pairs,
+    strecha_pairs,
+)
 from epipolar.camera import Camera
 from epipolar.config import AnalyzeOptions
 from epipolar.geometry import pose_error_deg
@@ -48,6 +56,9 @@ DEFAULT_DATA = ROOT.parent / "shared" / "data"
 CACHE = ROOT / "benchmarks" / ".cache" / "verdicts"
 POSE_SETS = ("fountain", "entry", "kitti1", "scannet")
 LABEL_SETS = ("homogr", "graf_box", "suzanne", "identical", "kusvod2")
+OWN_MATCH_SETS = ("adelaide",)
+#: Random orders the AdelaideRMF correspondences are given in (the first is the file's order).
+ORDERS = 4
 PLANAR = {"planar", "planar_or_panoramic"}
 
 
@@ -256,6 +267,71 @@ def run(cases: list[Case], detection: Detection, colmap: bool) -> list[dict]:
     return rows
 
 
+def run_adelaide(data: Path) -> list[dict]:
+    """AdelaideRMF with its hand-labelled correspondences as the caller's own matches, in ORDERS orders."""
+    root = data / "multimotion" / "adelaide_rmf"
+    kinds = [(n, "multi_motion") for n in ADELAIDE_MULTI_MOTION]
+    kinds += [(n, "single_motion") for n in ADELAIDE_SINGLE_MOTION]
+    kinds += [(n, "multi_plane") for n in ADELAIDE_MULTI_PLANE]
+    rows = []
+    for name, kind in kinds:
+        scene = adelaide_scene(root, name)
+        outcomes = []
+        for k in range(ORDERS):
+            order = (
+                np.arange(len(scene.pts1))
+                if k == 0
+                else np.random.default_rng(k).permutation(len(scene.pts1))
+            )
+            d = analyze(scene.image1, scene.image2, matches=(scene.pts1[order], scene.pts2[order])).diagnosis
+            second = d.reason("second_motion")
+            outcomes.append((d.verdict, d.configuration, second is not None and second.passed is False, d))
+        d = outcomes[0][3]
+        rows.append(
+            {
+                "name": name,
+                "kind": kind,
+                "matches": len(scene.pts1),
+                "structures": int(scene.labels.max()),
+                "verdict": outcomes[0][0],
+                "label": outcomes[0][1],
+                "flagged": outcomes[0][2],
+                "z": [o[3].metrics.get("second_model_significance") for o in outcomes],
+                "same_in_orders": len({o[:3] for o in outcomes}) == 1,
+                "failed": [r.check for r in d.failed],
+            }
+        )
+    return rows
+
+
+def print_adelaide(rows: list[dict]) -> None:
+    print(f"\n### adelaide (AdelaideRMF, own matches, {ORDERS} orders)\n")
+    print(
+        "| scene | kind | matches | structures | verdict | label | second motion | z per order | same in all orders |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        z = ", ".join("-" if v is None else f"{v:.1f}" for v in r["z"])
+        print(
+            f"| {r['name']} | {r['kind']} | {r['matches']} | {r['structures']} | {r['verdict']} | {r['label']} | "
+            f"{'flagged' if r['flagged'] else '-'} | {z} | {'yes' if r['same_in_orders'] else 'NO'} |"
+        )
+    multi = [r for r in rows if r["kind"] == "multi_motion"]
+    single = [r for r in rows if r["kind"] == "single_motion"]
+    planes = [r for r in rows if r["kind"] == "multi_plane"]
+    print("\n| AdelaideRMF target | measured |")
+    print("|---|---|")
+    ok = sum(r["flagged"] and r["verdict"] != "reliable" for r in multi)
+    print(f"| multi-motion scenes flagged and not reliable (>= 6 of 7) | {ok} of {len(multi)} |")
+    print(f"| single-motion scenes flagged (0) | {sum(r['flagged'] for r in single)} of {len(single)} |")
+    print(
+        f"| multi-plane scenes labelled planar (0) | {sum(r['label'] in PLANAR for r in planes)} of {len(planes)} |"
+    )
+    print(
+        f"| scenes with the same verdict, label and flag in {ORDERS} orders | {sum(r['same_in_orders'] for r in rows)} of {len(rows)} |"
+    )
+
+
 def _pose_right(row: dict) -> tuple[bool, bool]:
     ours = (row["verdict"] == "reliable") == (row["error"] < 5)
     colmap_ok = row["colmap"] == "calibrated" and row["colmap_error"] is not None and row["colmap_error"] < 5
@@ -332,6 +408,50 @@ def print_tables(rows: list[dict]) -> None:
             )
 
 
+def predicted_deg(metrics: dict) -> float | None:
+    """The pose uncertainty the diagnosis predicts: the larger of its rotation and translation stds (deg)."""
+    values = [metrics.get(k) for k in ("rotation_std_deg", "translation_std_deg")]
+    return None if None in values else max(values)
+
+
+def print_targets(rows: list[dict]) -> None:
+    """The issue's targets on these rows: reliable precision / recall, calibration, planar counts."""
+    print("\n### Targets\n")
+    print("| target | measured |")
+    print("|---|---|")
+    pose = [r for r in rows if r["error"] is not None]
+    for name in dict.fromkeys(r["set"] for r in pose):
+        part = [r for r in pose if r["set"] == name]
+        rel = [r for r in part if r["verdict"] == "reliable"]
+        good = [r for r in part if r["error"] < 2]
+        precision = f"{np.mean([r['error'] < 5 for r in rel]):.2f}" if rel else "-"
+        recall = f"{np.mean([r['verdict'] == 'reliable' for r in good]):.2f}" if good else "-"
+        over = sum(r["error"] > 10 for r in rel)
+        print(
+            f"| {name}: precision of reliable >= 0.98, none over 10 deg, recall >= 0.90 | {precision} "
+            f"({len(rel)} reliable), {over} over 10 deg, recall {recall} ({len(good)} pairs under 2 deg) |"
+        )
+    rel = [r for r in pose if r["verdict"] == "reliable" and predicted_deg(r["metrics"]) is not None]
+    if rel:
+        ratios = np.array([r["error"] / max(predicted_deg(r["metrics"]), 1e-9) for r in rel])
+        print(
+            f"| pose uncertainty: error <= 3x predicted on >= 95 % of reliable pairs (all pose sets) | "
+            f"{np.mean(ratios <= 3):.1%} of {len(rel)} (ratio median {np.median(ratios):.2f}, "
+            f"95th percentile {np.percentile(ratios, 95):.2f}, max {ratios.max():.2f}) |"
+        )
+    homogr = [r for r in rows if r["set"] == "homogr"]
+    if homogr:
+        planar = sum(r["label"] in PLANAR | {"panoramic"} for r in homogr)
+        reliable = sum(r["verdict"] == "reliable" for r in homogr)
+        print(
+            f"| homogr: >= 9 of 10 planar or panoramic, none reliable | {planar} of {len(homogr)}, {reliable} reliable |"
+        )
+    kusvod2 = [r for r in rows if r["set"] == "kusvod2"]
+    if kusvod2:
+        fine = sum(_label_right(r, r["label"]) for r in kusvod2)
+        print(f"| kusvod2: >= 11 of 12 not planar | {fine} of {len(kusvod2)} |")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--data", type=Path, default=DEFAULT_DATA)
@@ -345,17 +465,29 @@ def main() -> None:
         help="Working image side for detection, px (0: full resolution).",
     )
     parser.add_argument(
-        "--sets", nargs="+", default=list(POSE_SETS + LABEL_SETS), choices=list(POSE_SETS + LABEL_SETS)
+        "--sets",
+        nargs="+",
+        default=list(POSE_SETS + LABEL_SETS + OWN_MATCH_SETS),
+        choices=list(POSE_SETS + LABEL_SETS + OWN_MATCH_SETS),
     )
     parser.add_argument("--no-colmap", action="store_true", help="Skip COLMAP's labels.")
     parser.add_argument("--rows", type=Path, help="Also write every row (with metrics) to this JSON file.")
     args = parser.parse_args()
     detection = Detection(args.features, args.max_features, args.max_image_side or None)
-    rows = run(load_cases(args.data, args.sets), detection, not args.no_colmap)
+    rows = run(
+        load_cases(args.data, [s for s in args.sets if s not in OWN_MATCH_SETS]),
+        detection,
+        not args.no_colmap,
+    )
+    adelaide = run_adelaide(args.data) if "adelaide" in args.sets else []
     if args.rows:
-        args.rows.write_text(json.dumps(jsonify(rows), indent=1))
+        args.rows.write_text(json.dumps(jsonify(rows + adelaide), indent=1))
     print(f"matches: {detection.key}, backend: {AnalyzeOptions().backend}")
-    print_tables(rows)
+    if rows:
+        print_tables(rows)
+        print_targets(rows)
+    if adelaide:
+        print_adelaide(adelaide)
 
 
 if __name__ == "__main__":

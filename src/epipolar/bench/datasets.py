@@ -162,3 +162,49 @@ def scannet_pairs(root: Path) -> list[PosePair]:
         cam1 = Camera(K=K1, image_size=read_image_size(p1), name=parts[1])
         out.append(PosePair(f"{parts[0]} {parts[1]}", p0, p1, cam0, cam1, T[:3, :3], T[:3, 3]))
     return out
+
+
+#: AdelaideRMF scenes by kind (../shared/data/README.md): several rigid motions (one F each), one
+#: motion, and one rigid scene of several planes (one H each).
+ADELAIDE_MULTI_MOTION = (
+    "biscuitbook",
+    "breadcube",
+    "cubetoy",
+    "dinobooks",
+    "breadtoycar",
+    "boardgame",
+    "gamebiscuit",
+)
+ADELAIDE_SINGLE_MOTION = ("biscuit", "game")
+ADELAIDE_MULTI_PLANE = ("barrsmith", "bonhall", "elderhalla", "library", "napiera")
+
+
+@dataclass(frozen=True)
+class LabelledScene:
+    """One AdelaideRMF scene: images and hand-labelled correspondences.
+
+    Attributes:
+        name: the scene (file stem).
+        image1, image2: (H, W, 3) uint8 BGR images.
+        pts1, pts2: (N, 2) float64 pixels of the correspondences.
+        labels: (N,) int, 0 for a gross outlier, k >= 1 for structure k.
+    """
+
+    name: str
+    image1: np.ndarray
+    image2: np.ndarray
+    pts1: np.ndarray
+    pts2: np.ndarray
+    labels: np.ndarray
+
+
+def adelaide_scene(root: Path, name: str) -> LabelledScene:
+    """Read ``root / f"{name}.mat"`` (Wong et al. 2011): ``data`` 6xN ``(x1, y1, 1, x2, y2, 1)``, RGB images."""
+    import scipy.io
+
+    z = scipy.io.loadmat(str(Path(root) / f"{name}.mat"))
+    data = np.asarray(z["data"], dtype=np.float64)
+    bgr = [np.ascontiguousarray(np.asarray(z[k])[..., ::-1]) for k in ("img1", "img2")]
+    return LabelledScene(
+        name, bgr[0], bgr[1], data[:2].T.copy(), data[3:5].T.copy(), z["label"].ravel().astype(int)
+    )

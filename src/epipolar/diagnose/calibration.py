@@ -75,7 +75,11 @@ def intrinsics(m: dict, calibrated: bool, opts: DiagnosisOptions) -> Reason:
             f"Principal point {text_pp}, fx / fy {text_aspect}.",
             severity="warn",
         )
-    text = "K looks wrong: " + "; ".join(problems) + ". Check the order fx, fy, cx, cy and the image size K is for."
+    text = (
+        "K looks wrong: "
+        + "; ".join(problems)
+        + ". Check the order fx, fy, cx, cy and the image size K is for."
+    )
     return Reason("intrinsics", offset, limit, False, text, severity=severity)
 
 

@@ -10,7 +10,9 @@ from epipolar.diagnose.motions import SecondMotion, find_second_motion
 from epipolar.results import Reason
 
 
-def second_motion_metrics(inp: Inputs, distinct: np.ndarray, opts: DiagnosisOptions) -> tuple[dict, SecondMotion | None]:
+def second_motion_metrics(
+    inp: Inputs, distinct: np.ndarray, opts: DiagnosisOptions
+) -> tuple[dict, SecondMotion | None]:
     """The second-motion search (``diagnose.motions``) beside F, and its numbers."""
     out = {"second_model_inliers": None, "second_model_chance": None, "second_model_significance": None}
     primary = inp.primary if inp.calibrated else inp.models.get("F")
@@ -26,11 +28,42 @@ def second_motion_metrics(inp: Inputs, distinct: np.ndarray, opts: DiagnosisOpti
 
         pts1, pts2 = undistorted_pixels(inp, np.arange(len(inp.matches)))
         F1 = fundamental_from_essential(F1, skew_free(inp.camera1), skew_free(inp.camera2))
-    found = find_second_motion(pts1, pts2, F1, primary.threshold_px, distinct, opts, primary.backend)
+    # Calibrated, a match F explains is the primary motion's too: E is tighter than F (5 dof against
+    # 7), and what only F keeps (lens residue, matches along the epipolar lines) is no second motion.
+    # (Uncalibrated, F itself is re-fitted in the search, so it can give back what it absorbed.)
+    F = inp.models.get("F")
+    explained = None
+    if primary.kind == "E" and F is not None and F.ok:
+        explained = np.asarray(F.residuals)
+    found = find_second_motion(
+        pts1, pts2, F1, primary.threshold_px, distinct, opts, primary.backend, explained
+    )
     out["second_model_inliers"] = found.num_inliers
     out["second_model_chance"] = found.chance
     out["second_model_significance"] = float(found.significance) if found.F is not None else None
+    out["second_model_coherence"] = found.coherence if found.F is not None else None
+    if found.F is not None:
+        ratios = np.asarray(inp.matches.ratios)
+        first = primary.inliers & distinct & ~found.inliers
+        out["second_model_ambiguity"] = rank_shift(ratios[found.inliers], ratios[first])
     return out, found
+
+
+def rank_shift(a: np.ndarray, b: np.ndarray) -> float | None:
+    """Mann-Whitney rank statistic of ``a`` above ``b``, in standard deviations (normal approximation).
+
+    Applied to the descriptor ratios of the second model's matches against the primary's inliers: a
+    real moving object brings correct matches, as distinctive as the primary's; wrong matches on
+    repeated structure that agree with another F have clearly higher (more ambiguous) ratios (Lowe
+    2004, fig. 11). None when the ratios are unknown (matches given by the caller).
+    """
+    a, b = a[np.isfinite(a)], b[np.isfinite(b)]
+    if a.size < 2 or b.size < 2:
+        return None
+    ranks = np.argsort(np.argsort(np.concatenate([a, b]))) + 1.0
+    u = ranks[: a.size].sum() - a.size * (a.size + 1) / 2
+    mean, std = a.size * b.size / 2, np.sqrt(a.size * b.size * (a.size + b.size + 1) / 12)
+    return float((u - mean) / std)
 
 
 def repeated_texture(m: dict, opts: DiagnosisOptions) -> Reason:
@@ -52,23 +85,40 @@ def repeated_texture(m: dict, opts: DiagnosisOptions) -> Reason:
 
 
 def second_motion(m: dict, opts: DiagnosisOptions) -> Reason:
-    """Significantly more exclusive matches on a second F than shuffled matches give: a moving object."""
-    n2, chance, z = (m.get(k) for k in ("second_model_inliers", "second_model_chance", "second_model_significance"))
+    """A second F with significantly more exclusive matches than shuffled matches give: a moving object.
+
+    Not when its matches are significantly more ambiguous (descriptor ratio) than the primary's
+    inliers: those are wrong matches on repeated structure that happen to agree with another F.
+    """
+    n2, chance, z = (
+        m.get(k) for k in ("second_model_inliers", "second_model_chance", "second_model_significance")
+    )
+    bound = opts.second_model_significance
     if n2 is None:
         return Reason(
             "second_motion", None, None, None, "Skipped: no primary model or check disabled.", "warn"
         )
     if z is None:
         text = "No second F could be fitted on the matches off the primary model."
-        return Reason("second_motion", 0.0, opts.second_model_significance, True, text, severity="warn")
-    ok = z < opts.second_model_significance or n2 < opts.min_inliers
+        return Reason("second_motion", 0.0, bound, True, text, severity="warn")
     text = (
         f"A second F explains {n2} matches the primary does not; shuffled matches give {chance:.0f} "
-        f"({z:+.1f} standard deviations, a second motion needs {opts.second_model_significance:g} and "
-        f"{opts.min_inliers} matches)"
+        f"({z:+.1f} standard deviations; a second motion needs {bound:g} and {opts.min_inliers} matches)"
     )
-    text += "." if ok else ": part of the scene moves differently (a moving object); the model describes one motion."
-    return Reason("second_motion", z, opts.second_model_significance, ok, text, severity="warn")
+    ambiguity = m.get("second_model_ambiguity")
+    if z >= bound and n2 >= opts.min_inliers and ambiguity is not None and ambiguity >= bound:
+        text += (
+            f", but their descriptor ratios are {ambiguity:.1f} standard deviations more ambiguous than "
+            "the primary inliers': wrong matches on repeated structure, not a moving object."
+        )
+        return Reason("second_motion", z, bound, True, text, severity="warn")
+    ok = z < bound or n2 < opts.min_inliers
+    text += (
+        "."
+        if ok
+        else ": part of the scene moves differently (a moving object); the model describes one motion."
+    )
+    return Reason("second_motion", z, bound, ok, text, severity="warn")
 
 
 def prior(m: dict, given: bool, opts: DiagnosisOptions) -> Reason:

@@ -31,6 +31,8 @@ ITERATIONS = 2000
 #: Re-assignment rounds and shuffled fits (their mean is the chance level).
 ROUNDS = 2
 SHUFFLES = 8
+#: Neighbours of the spatial-coherence test.
+NEIGHBOURS = 5
 
 
 @dataclass(frozen=True)
@@ -43,12 +45,15 @@ class SecondMotion:
             the (re-fitted) primary F within its threshold.
         chance: mean exclusive count of the same fit on shuffled correspondences.
         band_px: the band the second F was fitted and counted in, px.
+        coherence: mean share of its matches' nearest labelled neighbours that are its own (see
+            ``coherence``).
     """
 
     F: np.ndarray | None
     inliers: np.ndarray
     chance: float
     band_px: float
+    coherence: float
 
     @property
     def num_inliers(self) -> int:
@@ -60,7 +65,9 @@ class SecondMotion:
         return (self.num_inliers - self.chance) / np.sqrt(max(self.chance, 1.0))
 
 
-def _fit(pts1: np.ndarray, pts2: np.ndarray, band: float, backend: str | None, seed: int) -> np.ndarray | None:
+def _fit(
+    pts1: np.ndarray, pts2: np.ndarray, band: float, backend: str | None, seed: int
+) -> np.ndarray | None:
     if len(pts1) < 8:
         return None
     settings = RansacSettings(seed=seed, confidence=0.999, max_iterations=ITERATIONS, progressive=False)
@@ -76,6 +83,7 @@ def find_second_motion(
     keep: np.ndarray,
     opts: DiagnosisOptions,
     backend: str | None = None,
+    explained: np.ndarray | None = None,
 ) -> SecondMotion:
     """Search the matches ``keep`` (distinct ones) for a second motion beside ``F1``.
 
@@ -86,13 +94,16 @@ def find_second_motion(
         keep: (N,) bool, the matches to use (distinct correspondences).
         opts: ``second_model_band``.
         backend: estimator name (None: the default).
+        explained: (N,) px, the smallest residual of each match under the fitted primary models (F
+            and E): a match any of them explains belongs to the primary motion.
     """
     backend = backend if backend in BACKENDS else None
     band = opts.second_model_band * threshold_px
     rows = np.flatnonzero(keep)
     p1, p2 = pts1[rows], pts2[rows]
-    r1 = sampson_distance(F1, p1, p2)
-    none = SecondMotion(None, np.zeros(len(pts1), dtype=bool), 0.0, band)
+    r0 = np.full(len(rows), np.inf) if explained is None else np.asarray(explained)[rows]
+    r1 = np.minimum(sampson_distance(F1, p1, p2), r0)
+    none = SecondMotion(None, np.zeros(len(pts1), dtype=bool), 0.0, band, 0.0)
     F2 = _fit(p1[r1 > threshold_px], p2[r1 > threshold_px], band, backend, seed=0)
     if F2 is None:
         return none
@@ -103,11 +114,31 @@ def find_second_motion(
         F2 = _fit(p1[theirs], p2[theirs], band, backend, seed=0)
         if F1 is None or F2 is None:
             return none
-        r1 = sampson_distance(F1, p1, p2)
+        r1 = np.minimum(sampson_distance(F1, p1, p2), r0)
     exclusive = (sampson_distance(F2, p1, p2) <= band) & (r1 > threshold_px)
     inliers = np.zeros(len(pts1), dtype=bool)
     inliers[rows[exclusive]] = True
-    return SecondMotion(F2, inliers, _chance(p1[r1 > threshold_px], p2[r1 > threshold_px], band, backend), band)
+    chance = _chance(p1[r1 > threshold_px], p2[r1 > threshold_px], band, backend)
+    return SecondMotion(F2, inliers, chance, band, coherence(p1, exclusive, r1 <= threshold_px))
+
+
+def coherence(pts: np.ndarray, second: np.ndarray, first: np.ndarray) -> float:
+    """Mean share of each second-motion match's ``NEIGHBOURS`` nearest labelled matches (image 1) that
+    are second-motion matches too.
+
+    Two rigid motions seen through one image occupy different regions of it (an opaque object hides
+    what is behind it): the smoothness prior of multi-model fitting (Isack & Boykov 2012). Wrong
+    matches on repeated structure that happen to agree with another F lie among the primary's
+    matches instead, and score about ``n2 / (n1 + n2)``.
+    """
+    labelled = np.flatnonzero(second | first)
+    idx = np.flatnonzero(second)
+    if idx.size < 2 or labelled.size <= NEIGHBOURS:
+        return 0.0
+    d = np.linalg.norm(pts[idx, None, :] - pts[None, labelled, :], axis=2)
+    d[np.arange(idx.size), np.searchsorted(labelled, idx)] = np.inf  # not its own neighbour
+    nearest = np.argsort(d, axis=1)[:, :NEIGHBOURS]
+    return float(np.mean(second[labelled[nearest]]))
 
 
 def _chance(p1: np.ndarray, p2: np.ndarray, band: float, backend: str | None) -> float:
