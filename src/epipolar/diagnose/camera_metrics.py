@@ -10,6 +10,10 @@ from epipolar.geometry import fundamental_from_essential, rotation_from_axis_ang
 from epipolar.results import ModelFit
 
 
+#: Standard deviations of a one-dof Gaussian inside its 95 % cut-off: threshold = 1.96 sigma.
+CHI2_1DOF_95 = 1.96
+
+
 def undistorted_pixels(inp: Inputs, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Undistorted pixels of the given rows in each camera's skew-free pinhole (as E was scored)."""
     out = []
@@ -37,7 +41,8 @@ def pose_uncertainty(inp: Inputs, distinct: np.ndarray) -> dict:
 
     Covariance ``sigma^2 (J^T J)^-1`` of the five pose parameters (a rotation increment and two
     tangent directions of t) from the Jacobian of the signed Sampson distances (px) of the E
-    inliers, with sigma their RMS (Hartley & Zisserman 5.2, result 5.10). It grows as parallax,
+    inliers, with sigma their RMS but at least ``threshold / 1.96`` (Hartley & Zisserman 5.2, result
+    5.10). It grows as parallax,
     inlier count or their spread shrink, which is what makes a translation direction untrustworthy.
     """
     out = {"rotation_std_deg": None, "translation_std_deg": None}
@@ -63,7 +68,10 @@ def pose_uncertainty(inp: Inputs, distinct: np.ndarray) -> dict:
     r0 = residuals(np.zeros(5))
     h = 1e-6
     J = np.stack([(residuals(h * np.eye(5)[k]) - r0) / h for k in range(5)], axis=1)
-    sigma2 = float(np.sum(r0**2) / max(rows.size - 5, 1))
+    # The RMS of inliers selected by a threshold underestimates the noise (the tail beyond it is cut
+    # off, and keypoint errors found on a downscaled copy are correlated along the image): never
+    # assume less noise than the threshold itself declares, threshold = 1.96 sigma (its 95 % cut-off).
+    sigma2 = max(float(np.sum(r0**2) / max(rows.size - 5, 1)), (fit.threshold_px / CHI2_1DOF_95) ** 2)
     try:
         cov = sigma2 * np.linalg.inv(J.T @ J)
     except np.linalg.LinAlgError:
