@@ -56,3 +56,72 @@ def test_fountain_wide_gap_with_wrong_model_is_not_reliable(shared_data):
     error = 180.0 if result.pose is None else pose_error_deg(result.pose.R, result.pose.t, R, t)
     # Whatever the estimate, a pose this far off must not be called reliable.
     assert error < 5 or result.verdict != "reliable"
+
+
+@pytest.fixture(scope="module")
+def fountain_pair(shared_data):
+    from epipolar.bench.datasets import relative_pose, strecha_images
+
+    images = strecha_images(shared_data / "pose" / "strecha_fountain-P11")
+    a, b = images[4], images[5]
+    return a, b, relative_pose(a, b)
+
+
+@pytest.mark.parametrize("corruption", ["focal_2.8x_too_small", "fx_fy_cx_cy_reordered"])
+def test_fountain_with_a_corrupted_k_is_flagged_for_k_and_never_reliable(fountain_pair, corruption):
+    a, b, _ = fountain_pair
+    right = analyze(a.path, b.path, a.camera, b.camera)
+    assert right.verdict == "reliable" and right.diagnosis.reason("intrinsics").passed is True
+
+    def corrupt(camera: Camera) -> Camera:
+        fx, fy, cx, cy = camera.fx, camera.fy, camera.cx, camera.cy
+        if corruption == "focal_2.8x_too_small":
+            return Camera.from_intrinsics(fx / 2.8, fy / 2.8, cx, cy, image_size=camera.image_size)
+        # (cx, cy, fx, fy) read as (fx, fy, cx, cy): the principal point (fx, fy) lies below the image.
+        return Camera.from_intrinsics(cx, cy, fx, fy, image_size=camera.image_size)
+
+    d = analyze(a.path, b.path, corrupt(a.camera), corrupt(b.camera), matches=right.matches).diagnosis
+    assert d.verdict != "reliable", [r.message for r in d.reasons]
+    assert d.reason("intrinsics").passed is False, d.reason("intrinsics")
+    if corruption == "fx_fy_cx_cy_reordered":
+        assert d.verdict == "unreliable" and "outside the image" in d.reason("intrinsics").message
+    assert d.configuration not in ("planar", "panoramic", "planar_or_panoramic")
+
+
+def _adelaide(shared_data, name):
+    from epipolar.bench.datasets import adelaide_scene
+
+    return adelaide_scene(shared_data / "multimotion" / "adelaide_rmf", name)
+
+
+def test_adelaide_multi_motion_scenes_are_flagged_and_single_motion_ones_not(shared_data):
+    from epipolar.bench.datasets import ADELAIDE_MULTI_MOTION, ADELAIDE_MULTI_PLANE, ADELAIDE_SINGLE_MOTION
+
+    def run(name):
+        s = _adelaide(shared_data, name)
+        return analyze(s.image1, s.image2, matches=(s.pts1, s.pts2)).diagnosis
+
+    flagged = [n for n in ADELAIDE_MULTI_MOTION if run(n).reason("second_motion").passed is False]
+    assert len(flagged) >= 6, flagged
+    for name in ADELAIDE_SINGLE_MOTION:
+        assert run(name).reason("second_motion").passed is not False, name
+    for name in ADELAIDE_MULTI_PLANE:
+        d = run(name)
+        assert d.configuration not in ("planar", "planar_or_panoramic"), (name, d.reason("homography"))
+        assert d.reason("second_motion").passed is not False, name
+
+
+@pytest.mark.parametrize("name", ["biscuitbook", "cubetoy", "biscuit", "napiera"])
+def test_adelaide_verdict_does_not_depend_on_the_order_of_the_matches(shared_data, name):
+    s = _adelaide(shared_data, name)
+    outcomes = set()
+    for k in range(4):
+        order = np.random.default_rng(k).permutation(len(s.pts1))
+        d = analyze(s.image1, s.image2, matches=(s.pts1[order], s.pts2[order])).diagnosis
+        outcomes.add((d.verdict, d.configuration, d.reason("second_motion").passed))
+    assert len(outcomes) == 1, outcomes
+    # The second motion's inliers are mostly one labelled structure, not the primary's.
+    if name in ("biscuitbook", "cubetoy"):
+        d = analyze(s.image1, s.image2, matches=(s.pts1, s.pts2)).diagnosis
+        labels = s.labels[d.second_inliers]
+        assert np.max(np.bincount(labels)) / labels.size > 0.7

@@ -140,6 +140,11 @@ class DiagnosisOptions:
     #: ``max(fx / fy, fy / fx)`` above this is a warning: sensor pixels are square, and the common
     #: non-square video formats (pixel aspect 0.9-1.33, anamorphic 4:3) stay under it.
     max_focal_aspect: float = 1.4
+    #: A field of view (the wider of horizontal and vertical, deg) above this is a warning: K's focal
+    #: is too small for the image. Rectilinear lenses stay under it up to 15 mm on a full-frame
+    #: sensor (2 atan(18 / 15) = 100 deg); wider lenses are fisheyes, which need a distortion model
+    #: (the shared pose sets: 40-81 deg).
+    max_field_of_view_deg: float = 100.0
     #: Rank correlation of inlier residual with radius above this: uncorrected distortion.
     max_radial_correlation: float = 0.3
     #: Points spread (median absolute deviation) under this look normalized, not pixels.

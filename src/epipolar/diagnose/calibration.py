@@ -45,7 +45,9 @@ def intrinsics(m: dict, calibrated: bool, opts: DiagnosisOptions) -> Reason:
     camera that took these images (fx, fy, cx, cy mixed up, or K for another resolution): the pose
     from it is wrong, a fail. Off-centre by more than ``max_principal_point_offset`` of the image
     side, or a pixel aspect past ``max_focal_aspect``, is unusual (a crop, an anamorphic lens) and
-    more often a K for another image size or with its entries swapped: a warning.
+    more often a K for another image size or with its entries swapped: a warning. So is a field of
+    view wider than ``max_field_of_view_deg``: F and E often cannot tell the focal length (cameras
+    facing one object, forward motion: Sturm 2001), so a focal far too small must be caught from K.
     """
     offset, aspect = m.get("principal_point_offset"), m.get("focal_aspect")
     limit = opts.max_principal_point_offset
@@ -64,8 +66,15 @@ def intrinsics(m: dict, calibrated: bool, opts: DiagnosisOptions) -> Reason:
         )
     if aspect is not None and aspect > opts.max_focal_aspect:
         problems.append(f"fx / fy is {aspect:.2f} (more than {opts.max_focal_aspect:g})")
+    fov = m.get("field_of_view_deg")
+    if fov is not None and fov > opts.max_field_of_view_deg:
+        problems.append(
+            f"the focal length gives a {fov:.0f} deg field of view, wider than a pinhole lens "
+            f"({opts.max_field_of_view_deg:g} deg): fx, fy too small, or K for a larger image"
+        )
     text_pp = "unknown" if offset is None else f"{offset:.0%} of the image side from the centre"
     text_aspect = "unknown" if aspect is None else f"{aspect:.2f}"
+    text_aspect += "" if fov is None else f", field of view {fov:.0f} deg"
     if not problems:
         return Reason(
             "intrinsics",

@@ -87,12 +87,13 @@ def intrinsics_metrics(inp: Inputs) -> dict:
 
     ``principal_point_offset``: the larger of ``|cx - w/2| / w`` and ``|cy - h/2| / h`` over both
     cameras (0 at the centre, 0.5 on the border, above 0.5 outside the image); ``focal_aspect``: the
-    larger of ``fx / fy`` and ``fy / fx`` over both cameras (1 for square pixels).
+    larger of ``fx / fy`` and ``fy / fx`` over both cameras (1 for square pixels);
+    ``field_of_view_deg``: the wider of ``2 atan(w / 2 fx)`` and ``2 atan(h / 2 fy)`` over both cameras.
     """
-    out = {"principal_point_offset": None, "focal_aspect": None}
+    out = {"principal_point_offset": None, "focal_aspect": None, "field_of_view_deg": None}
     if not inp.calibrated:
         return out
-    offsets, aspects = [], []
+    offsets, aspects, fovs = [], [], []
     for cam, size in ((inp.camera1, inp.size1), (inp.camera2, inp.size2)):
         K = np.asarray(cam.K, dtype=np.float64)
         if K[0, 0] > 0 and K[1, 1] > 0:
@@ -101,8 +102,11 @@ def intrinsics_metrics(inp: Inputs) -> dict:
         if size is not None:
             w, h = float(size[0]), float(size[1])
             offsets.append(max(abs(K[0, 2] - w / 2) / w, abs(K[1, 2] - h / 2) / h))
+            if K[0, 0] > 0 and K[1, 1] > 0:
+                fovs.append(np.degrees(2 * max(np.arctan(w / (2 * K[0, 0])), np.arctan(h / (2 * K[1, 1])))))
     out["principal_point_offset"] = max(offsets) if offsets else None
     out["focal_aspect"] = max(aspects) if aspects else None
+    out["field_of_view_deg"] = float(max(fovs)) if fovs else None
     return out
 
 
