@@ -307,13 +307,15 @@ def run_adelaide(data: Path) -> list[dict]:
 def print_adelaide(rows: list[dict]) -> None:
     print(f"\n### adelaide (AdelaideRMF, own matches, {ORDERS} orders)\n")
     print(
-        "| scene | kind | matches | structures | verdict | label | second motion | z per order | same in all orders |"
+        "| scene | kind | matches | structures | verdict | label | second motion | z per order "
+        "| same in all orders |"
     )
     print("|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         z = ", ".join("-" if v is None else f"{v:.1f}" for v in r["z"])
         print(
-            f"| {r['name']} | {r['kind']} | {r['matches']} | {r['structures']} | {r['verdict']} | {r['label']} | "
+            f"| {r['name']} | {r['kind']} | {r['matches']} | {r['structures']} | {r['verdict']} | "
+            f"{r['label']} | "
             f"{'flagged' if r['flagged'] else '-'} | {z} | {'yes' if r['same_in_orders'] else 'NO'} |"
         )
     multi = [r for r in rows if r["kind"] == "multi_motion"]
@@ -325,10 +327,12 @@ def print_adelaide(rows: list[dict]) -> None:
     print(f"| multi-motion scenes flagged and not reliable (>= 6 of 7) | {ok} of {len(multi)} |")
     print(f"| single-motion scenes flagged (0) | {sum(r['flagged'] for r in single)} of {len(single)} |")
     print(
-        f"| multi-plane scenes labelled planar (0) | {sum(r['label'] in PLANAR for r in planes)} of {len(planes)} |"
+        f"| multi-plane scenes labelled planar (0) | {sum(r['label'] in PLANAR for r in planes)} of "
+        f"{len(planes)} |"
     )
     print(
-        f"| scenes with the same verdict, label and flag in {ORDERS} orders | {sum(r['same_in_orders'] for r in rows)} of {len(rows)} |"
+        f"| scenes with the same verdict, label and flag in {ORDERS} orders | "
+        f"{sum(r['same_in_orders'] for r in rows)} of {len(rows)} |"
     )
 
 
@@ -444,7 +448,8 @@ def print_targets(rows: list[dict]) -> None:
         planar = sum(r["label"] in PLANAR | {"panoramic"} for r in homogr)
         reliable = sum(r["verdict"] == "reliable" for r in homogr)
         print(
-            f"| homogr: >= 9 of 10 planar or panoramic, none reliable | {planar} of {len(homogr)}, {reliable} reliable |"
+            f"| homogr: >= 9 of 10 planar or panoramic, none reliable | {planar} of {len(homogr)}, "
+            f"{reliable} reliable |"
         )
     kusvod2 = [r for r in rows if r["set"] == "kusvod2"]
     if kusvod2:

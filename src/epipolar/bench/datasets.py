@@ -199,7 +199,10 @@ class LabelledScene:
 
 
 def adelaide_scene(root: Path, name: str) -> LabelledScene:
-    """Read ``root / f"{name}.mat"`` (Wong et al. 2011): ``data`` 6xN ``(x1, y1, 1, x2, y2, 1)``, RGB images."""
+    """Read ``root / f"{name}.mat"`` (Wong et al. 2011).
+
+    The file holds ``data`` 6xN ``(x1, y1, 1, x2, y2, 1)``, ``label`` and RGB images ``img1``, ``img2``.
+    """
     import scipy.io
 
     z = scipy.io.loadmat(str(Path(root) / f"{name}.mat"))

@@ -86,7 +86,7 @@ def diagnose(
     reasons.append(evidence.enough_matches(metrics, opts))
     if primary is not None and reasons[-1].passed:
         reasons.append(evidence.model_found(primary))
-    if all(r.passed is not False for r in reasons) and primary is not None:
+    if all(r.passed is not False for r in reasons if r.check != "intrinsics") and primary is not None:
         reasons += [evidence.motion(metrics, opts)]
         if opts.extra_checks and reasons[-1].passed:
             reasons.append(evidence.small_motion(metrics, opts))

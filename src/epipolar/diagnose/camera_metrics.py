@@ -9,7 +9,6 @@ from epipolar.diagnose.metrics import Inputs
 from epipolar.geometry import fundamental_from_essential, rotation_from_axis_angle, skew, to_homogeneous
 from epipolar.results import ModelFit
 
-
 #: Standard deviations of a one-dof Gaussian inside its 95 % cut-off: threshold = 1.96 sigma.
 CHI2_1DOF_95 = 1.96
 

@@ -81,7 +81,8 @@ def watermark(m: dict, opts: DiagnosisOptions) -> Reason:
         + ("" if inside is None else f", {inside:.0%} of the interior ones")
         + "."
         if ok
-        else f"{share:.0%} of the {n} border matches do not move while the rest does: a static overlay (watermark, timestamp, "
+        else f"{share:.0%} of the {n} border matches do not move while the rest does: a static overlay "
+        "(watermark, timestamp, "
         "vignette) is matched to itself."
     )
     return Reason("watermark", share, opts.watermark_min_share, ok, text)

@@ -20,8 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from epipolar.estimation.backends import BACKENDS, RansacSettings
 from epipolar.config import DiagnosisOptions
+from epipolar.estimation.backends import BACKENDS, RansacSettings
 from epipolar.estimation.fits import fit_fundamental
 from epipolar.geometry import sampson_distance
 
