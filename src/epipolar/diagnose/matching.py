@@ -39,8 +39,9 @@ def second_motion_metrics(
         pts1, pts2, F1, primary.threshold_px, distinct, opts, primary.backend, explained
     )
     out["second_model_inliers"] = found.num_inliers
-    out["second_model_chance"] = found.chance
-    out["second_model_significance"] = float(found.significance) if found.F is not None else None
+    measured = found.F is not None and np.isfinite(found.chance)
+    out["second_model_chance"] = found.chance if measured else None
+    out["second_model_significance"] = float(found.significance) if measured else None
     out["second_model_coherence"] = found.coherence if found.F is not None else None
     if found.F is not None:
         ratios = np.asarray(inp.matches.ratios)
@@ -99,7 +100,9 @@ def second_motion(m: dict, opts: DiagnosisOptions) -> Reason:
             "second_motion", None, None, None, "Skipped: no primary model or check disabled.", "warn"
         )
     if z is None:
-        text = "No second F could be fitted on the matches off the primary model."
+        text = (
+            f"No second F explains {opts.min_inliers} matches the primary does not (best {n2}): one motion."
+        )
         return Reason("second_motion", 0.0, bound, True, text, severity="warn")
     text = (
         f"A second F explains {n2} matches the primary does not; shuffled matches give {chance:.0f} "

@@ -30,7 +30,7 @@ from epipolar.geometry import sampson_distance
 ITERATIONS = 2000
 #: Re-assignment rounds and shuffled fits (their mean is the chance level).
 ROUNDS = 2
-SHUFFLES = 8
+SHUFFLES = 4
 #: Neighbours of the spatial-coherence test.
 NEIGHBOURS = 5
 
@@ -43,7 +43,8 @@ class SecondMotion:
         F: (3, 3) fundamental matrix of the second motion (pixels of the input images), or None.
         inliers: (N,) bool over all matches: explained by the second F within the band and not by
             the (re-fitted) primary F within its threshold.
-        chance: mean exclusive count of the same fit on shuffled correspondences.
+        chance: mean count of the same fit on shuffled correspondences (NaN when not measured: fewer
+            exclusive matches than ``min_inliers``).
         band_px: the band the second F was fitted and counted in, px.
         coherence: mean share of its matches' nearest labelled neighbours that are its own (see
             ``coherence``).
@@ -62,6 +63,8 @@ class SecondMotion:
     @property
     def significance(self) -> float:
         """(exclusive count - chance) / sqrt(chance): Poisson standard deviations above chance."""
+        if not np.isfinite(self.chance):
+            return -np.inf
         return (self.num_inliers - self.chance) / np.sqrt(max(self.chance, 1.0))
 
 
@@ -118,7 +121,12 @@ def find_second_motion(
     exclusive = (sampson_distance(F2, p1, p2) <= band) & (r1 > threshold_px)
     inliers = np.zeros(len(pts1), dtype=bool)
     inliers[rows[exclusive]] = True
-    chance = _chance(p1[r1 > threshold_px], p2[r1 > threshold_px], band, backend)
+    # Fewer exclusive matches than any model needs are no motion whatever chance is: skip its cost.
+    chance = (
+        _chance(p1[r1 > threshold_px], p2[r1 > threshold_px], band, backend)
+        if np.count_nonzero(exclusive) >= opts.min_inliers
+        else float("nan")
+    )
     return SecondMotion(F2, inliers, chance, band, coherence(p1, exclusive, r1 <= threshold_px))
 
 
