@@ -550,3 +550,9 @@ def test_one_rigid_motion_with_outliers_is_no_second_motion():
         d = run(s.pts1, s.pts2).diagnosis
         assert d.reason("second_motion").passed is True, d.reason("second_motion")
         assert d.second_model is None
+
+
+def test_second_motion_is_skipped_on_a_plane_with_the_reason():
+    s = make_scene(seed=3, n_points=300, noise_px=0.3, outlier_ratio=0.1, planar=True)
+    r = run(s.pts1, s.pts2).diagnosis.reason("second_motion")
+    assert r.passed is None and "epipole" in r.message

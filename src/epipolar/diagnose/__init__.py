@@ -110,7 +110,7 @@ def diagnose(
                 calibration.focal(metrics, calibrated, h.passed is False, opts),
                 calibration.distortion(metrics, opts),
                 matching.repeated_texture(metrics, opts),
-                matching.second_motion(metrics, opts),
+                matching.second_motion(metrics, opts, planar=h.passed is False),
                 matching.prior(metrics, expected_pose is not None, opts),
             ]
     gates = ("enough_matches", "enough_inliers", "inlier_ratio")

@@ -14,7 +14,8 @@ def second_motion_metrics(
     inp: Inputs, distinct: np.ndarray, opts: DiagnosisOptions
 ) -> tuple[dict, SecondMotion | None]:
     """The second-motion search (``diagnose.motions``) beside F, and its numbers."""
-    out = {"second_model_inliers": None, "second_model_chance": None, "second_model_significance": None}
+    keys = ("inliers", "chance", "significance", "coherence", "ambiguity")
+    out: dict = {f"second_model_{k}": None for k in keys}
     primary = inp.primary if inp.calibrated else inp.models.get("F")
     if primary is None or not primary.ok:
         return out, None
@@ -85,7 +86,7 @@ def repeated_texture(m: dict, opts: DiagnosisOptions) -> Reason:
     return Reason("repeated_texture", share, opts.max_many_to_one_share, ok, text, severity="warn")
 
 
-def second_motion(m: dict, opts: DiagnosisOptions) -> Reason:
+def second_motion(m: dict, opts: DiagnosisOptions, planar: bool = False) -> Reason:
     """A second F with significantly more exclusive matches than shuffled matches give: a moving object.
 
     Not when its matches are significantly more ambiguous (descriptor ratio) than the primary's
@@ -95,10 +96,13 @@ def second_motion(m: dict, opts: DiagnosisOptions) -> Reason:
         m.get(k) for k in ("second_model_inliers", "second_model_chance", "second_model_significance")
     )
     bound = opts.second_model_significance
-    if n2 is None:
-        return Reason(
-            "second_motion", None, None, None, "Skipped: no primary model or check disabled.", "warn"
+    if n2 is None or planar:
+        why = (
+            "on a plane every F = [e']x H fits, so another F is another epipole, not another motion"
+            if planar
+            else "no primary model or check disabled"
         )
+        return Reason("second_motion", None, None, None, f"Skipped: {why}.", "warn")
     if z is None:
         text = (
             f"No second F explains {opts.min_inliers} matches the primary does not (best {n2}): one motion."
