@@ -1,14 +1,15 @@
 """Metrics, configuration label, verdict, reasons and suggested actions for one image pair.
 
-Reads what earlier steps stored (matches, fits, pose) and re-estimates nothing, except one optional
-F on the outliers (the second-motion check). Each check is a small function returning a ``Reason``
-(passed, failed or skipped, with its value, threshold and one sentence); the verdict follows: any
-failed "fail" check makes the result unreliable, any failed "warn" check makes it weak. The checks,
-their options, defaults and sources are listed in docs/diagnosis.md.
+Reads what earlier steps stored (matches, fits, pose) and re-estimates nothing, except the
+second-motion search (``motions``: a second F on the matches off the primary model, re-assignment,
+and the same fit on shuffled matches for the chance level). Each check is a small function returning
+a ``Reason`` (passed, failed or skipped, with its value, threshold and one sentence); the verdict
+follows: any failed "fail" check makes the result unreliable, any failed "warn" check makes it weak.
+The checks, their options, defaults and sources are listed in docs/diagnosis.md.
 
 Modules: ``metrics`` and ``camera_metrics`` (the numbers), ``evidence``, ``fit``, ``scene``,
-``calibration``, ``matching`` (the checks by family), ``decision`` (label, verdict, actions),
-``retry`` (the option change for ``analyze(..., retry=True)``).
+``calibration``, ``matching`` (the checks by family), ``motions`` (the second-motion search),
+``decision`` (label, verdict, actions), ``retry`` (the option change for ``analyze(..., retry=True)``).
 """
 
 from __future__ import annotations
