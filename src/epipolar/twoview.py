@@ -82,8 +82,7 @@ def analyze(
         found = matches if isinstance(matches, Matches) else Matches.from_points(*matches)
 
     tic = time.perf_counter()
-    # PROSAC only on our own matches (sorted best first): the caller's order carries no quality.
-    models = _fit_models(found, cam1, cam2, opts, progressive=matches is None)
+    models = _fit_models(found, cam1, cam2, opts)
     timings["estimation"] = time.perf_counter() - tic
 
     tic = time.perf_counter()
@@ -192,14 +191,9 @@ def working_gray(image: np.ndarray, max_side: int | None) -> tuple[np.ndarray, t
 
 
 def _fit_models(
-    found: Matches, cam1: Camera | None, cam2: Camera | None, opts: AnalyzeOptions, progressive: bool = True
+    found: Matches, cam1: Camera | None, cam2: Camera | None, opts: AnalyzeOptions
 ) -> dict[str, ModelFit]:
-    settings = RansacSettings(
-        seed=opts.seed,
-        confidence=opts.confidence,
-        max_iterations=opts.max_iterations,
-        progressive=progressive,
-    )
+    settings = RansacSettings(seed=opts.seed, confidence=opts.confidence, max_iterations=opts.max_iterations)
     # threshold_px is in pixels of the images the features were found in (the working copies):
     # a keypoint's noise is about a pixel there, whatever the input resolution.
     threshold = opts.threshold_px / found.working_scale

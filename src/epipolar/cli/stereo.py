@@ -205,7 +205,14 @@ def rectify(
 
 
 #: No epipolar geometry at all: rectifying from F would warp by an arbitrary matrix (refused).
-_NO_EPIPOLAR_GEOMETRY = {"degenerate", "watermark", "panoramic", "no_overlap"}
+_NO_EPIPOLAR_GEOMETRY = {
+    "degenerate",
+    "small_motion",
+    "watermark",
+    "panoramic",
+    "matching_failed",
+    "no_overlap",
+}
 #: F is ill-conditioned (a dominant plane): the result is written, with a warning (exit 1).
 _ILL_POSED_F = {"planar", "planar_or_panoramic"}
 
