@@ -234,7 +234,8 @@ def test_chessboard_set_through_the_cli(shared_data, tmp_path):
     result = invoke("calibrate", "--board", "9x6", "--square", 0.025, "--left", f"{folder}/left*.jpg",
                     "--right", f"{folder}/right*.jpg", "-o", out)  # fmt: skip
     assert result.exit_code == 0, result.output
-    assert "rejected left02.jpg" in result.output
+    # left02.jpg was an "outlier" only under the fixed 23 px corner window: now every pair is kept
+    assert "rejected" not in result.output and "over 13 pairs" in result.output
     rect = tmp_path / "rect"
     result = invoke("rectify", folder / "left01.jpg", folder / "right01.jpg", "--rig", out, "-o", rect)
     assert result.exit_code == 0, result.output
@@ -316,3 +317,60 @@ def test_identical_images_are_refused_by_rectify_and_depth(rectified_files, tmp_
     flat = invoke("depth", folder / "left.png", folder / "left.png", "--rectified",
                   "--focal", 500, "--baseline", 0.1, "-o", tmp_path / "d")  # fmt: skip
     assert flat.exit_code == 2 and "no disparity" in flat.output and not (tmp_path / "d").exists()
+
+
+def test_fisheye_rig_through_the_cli(tmp_path):
+    from epipolar.bench import fisheye as fr
+
+    texture, to_texture = fr.chessboard_texture(fr.BOARD)
+    for i, (R_board, t_board) in enumerate(fr.board_poses(12, seed=11)):
+        for side, name in ((1, "left"), (2, "right")):
+            image = fr.render_view(side, R_board, t_board, texture, to_texture)
+            cv2.imwrite(str(tmp_path / f"{name}{i:02d}.png"), image)
+    out = tmp_path / "rig.yaml"
+    result = invoke("calibrate", "--model", "fisheye", "--left", f"{tmp_path}/left*.png",
+                    "--right", f"{tmp_path}/right*.png", "-o", out)  # fmt: skip
+    assert result.exit_code == 0, result.output
+    assert "left standard errors: fx" in result.output and "k4" in result.output
+    assert "warning" not in result.output
+    from epipolar.stereo.rig import load_rig
+
+    rig = load_rig(out)
+    assert rig.model == "fisheye" and rig.rms < 0.3
+    mono = invoke("calibrate", "--left", f"{tmp_path}/left*.png", "-o", tmp_path / "pinhole.yaml")
+    assert mono.exit_code == 0 and "camera standard errors: fx" in mono.output
+    storage = cv2.FileStorage(str(tmp_path / "pinhole.yaml"), cv2.FILE_STORAGE_READ)
+    assert storage.getNode("std_intrinsics").getNode("fx").real() > 0
+    assert storage.getNode("per_view_errors").mat().shape == (12, 1) and storage.getNode("rms").real() > 0
+    assert storage.getNode("view_names").at(0).string() == "left00.png"
+    storage.release()
+    rect = tmp_path / "rect"
+    result = invoke("rectify", tmp_path / "left00.png", tmp_path / "right00.png", "--rig", out, "-o", rect)
+    assert result.exit_code == 0, result.output
+    left = cv2.imread(str(rect / "left_rectified.png"), cv2.IMREAD_GRAYSCALE)
+    right = cv2.imread(str(rect / "right_rectified.png"), cv2.IMREAD_GRAYSCALE)
+    from epipolar.stereo.board import detect_board
+
+    a, b = detect_board(left, fr.BOARD), detect_board(right, fr.BOARD)
+    assert np.median(np.abs(a.image_points[:, 1] - b.image_points[:, 1])) <= 0.8
+
+
+def test_depth_through_a_fisheye_rig(tmp_path):
+    from epipolar.bench import fisheye as fr
+    from epipolar.stereo.rig import StereoRig, save_rig
+
+    truth = fr.RIG
+    camera1 = Camera(truth.K1, truth.D1, fr.SIZE, "left", "fisheye")
+    camera2 = Camera(truth.K2, truth.D2, fr.SIZE, "right", "fisheye")
+    rig = save_rig(StereoRig(camera1, camera2, truth.R, truth.T), tmp_path / "rig.yaml")
+    texture, to_texture = fr.chessboard_texture(fr.BOARD)
+    R_board, t_board = np.eye(3), np.array([-0.1, -0.06, 0.5])  # a board facing camera 1, 0.5 m away
+    for side, name in ((1, "left"), (2, "right")):
+        image = fr.render_view(side, R_board, t_board, texture, to_texture)
+        cv2.imwrite(str(tmp_path / f"{name}.png"), image)
+    out = tmp_path / "out"
+    result = invoke("depth", tmp_path / "left.png", tmp_path / "right.png", "--rig", rig, "-o", out)
+    assert result.exit_code == 0, result.output
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["rectification_check"]["ok"] and summary["rectification_check"]["median_abs_dy_px"] < 0.8
+    assert summary["depth"]["median"] == pytest.approx(0.5, rel=0.03)

@@ -41,6 +41,7 @@ from epipolar.batch.tasks import (
 from epipolar.config import AnalyzeOptions
 from epipolar.errors import InputError
 from epipolar.io.images import DEFAULT_MAX_PIXELS, current_pixel_limit
+from epipolar.io.masks import mask_path
 
 EXECUTORS = ("dask", "processes")
 #: Dask configuration of the embedded cluster (scheduler in this process, workers started by nannies,
@@ -126,6 +127,8 @@ def run_batch(
     max_pixels: int | None = None,
     on_start: Callable[[int], None] | None = None,
     on_row: Callable[[dict[str, Any]], None] | None = None,
+    masks: str | Path | None = None,
+    keep_matches: bool = False,
 ) -> BatchStats:
     """Run every pair not yet in ``results_path`` and append one row per pair to it.
 
@@ -145,6 +148,9 @@ def run_batch(
         max_pixels: refuse images over this many pixels (default: the enclosing ``pixel_limit``).
         on_start: called with the number of pairs to run, before the first one.
         on_row: called with each row once it is durably written.
+        masks: a folder of feature masks, ``masks/<image stem>.png`` (absent: no mask for that image).
+        keep_matches: rows carry ``colmap`` (keypoint indices of the matches and inliers, F / E / H)
+            for ``epipolar.batch.colmap_export``.
     """
     if executor not in EXECUTORS:
         raise InputError(f"executor: expected one of {', '.join(EXECUTORS)}, got {executor!r}")
@@ -167,9 +173,11 @@ def run_batch(
     )
     cache = cache.resolve()
     cameras.check_covers(unique_images(pairs))
+    if masks is not None and not Path(masks).is_dir():
+        raise InputError(f"--masks: expected a folder of masks, got {masks}")
     settings = FeatureSettings.from_options(options)
     stats = BatchStats(total=len(pairs))
-    fingerprint = settings_fingerprint(options, cameras)
+    fingerprint = settings_fingerprint(options, cameras, masks)
     with ResultsLog(results_path, retry_errors=retry_errors) as log:
         stats.truncated = log.truncated
         _refuse_other_settings(log, pairs, fingerprint, results_path)
@@ -181,7 +189,7 @@ def run_batch(
         if not todo:
             return stats
         limit = current_pixel_limit() if max_pixels is None else int(max_pixels)
-        job = _Job(root, cameras, options, settings, str(cache), max_in_flight, limit)
+        job = _Job(root, cameras, options, settings, str(cache), max_in_flight, limit, masks, keep_matches)
         if executor == "dask":
             events = _run_dask(job, todo, workers, scheduler, stats, client)
         else:
@@ -215,6 +223,8 @@ class _Job:
     cache: str
     max_in_flight: int | None = None
     max_pixels: int = DEFAULT_MAX_PIXELS
+    masks: str | Path | None = None
+    keep_matches: bool = False
 
     def window(self, workers: int) -> int:
         return self.max_in_flight or 4 * max(1, workers) + 8
@@ -224,7 +234,9 @@ class _Job:
         return max(1, min(4, pairs // (4 * max(1, workers))))
 
     def detect_args(self, name: str) -> tuple:
-        return (name, str(self.root / name), self.settings, self.cache, self.max_pixels)
+        mask = mask_path(self.masks, name)
+        mask = None if mask is None else str(mask.resolve())
+        return (name, str(self.root / name), self.settings, self.cache, self.max_pixels, mask)
 
     def pair_args(self, pair: Pair, detected1: Any, detected2: Any) -> tuple:
         return (
@@ -239,6 +251,7 @@ class _Job:
             self.options,
             self.cache,
             self.max_pixels,
+            self.keep_matches,
         )
 
 
@@ -268,8 +281,8 @@ def _single_thread_env() -> Iterator[None]:
                 os.environ.pop(name, None)
 
 
-def settings_fingerprint(options: AnalyzeOptions, cameras: CameraSet) -> str:
-    """16 hex digits naming the analysis options and cameras a row was made with.
+def settings_fingerprint(options: AnalyzeOptions, cameras: CameraSet, masks: str | Path | None = None) -> str:
+    """16 hex digits naming the analysis options and cameras (and the masks folder) a row was made with.
 
     Resuming skips the pairs already in the results file; a row made with other options or
     cameras would then be silently stale, so every row carries this and a mismatch is refused.
@@ -283,6 +296,8 @@ def settings_fingerprint(options: AnalyzeOptions, cameras: CameraSet) -> str:
         "default_camera": camera(cameras.default),
         "cameras": {name: camera(c) for name, c in sorted(cameras.per_image.items())},
     }
+    if masks is not None:  # only then: the fingerprints of runs without masks stay what they were
+        described["masks"] = str(Path(masks).resolve())
     text = json.dumps(described, sort_keys=True, default=str)
     return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
 
