@@ -556,3 +556,20 @@ def test_second_motion_is_skipped_on_a_plane_with_the_reason():
     s = make_scene(seed=3, n_points=300, noise_px=0.3, outlier_ratio=0.1, planar=True)
     r = run(s.pts1, s.pts2).diagnosis.reason("second_motion")
     assert r.passed is None and "epipole" in r.message
+
+
+def test_a_fisheye_camera_is_not_flagged_for_its_wide_field_of_view(general):
+    K = np.array(general.K1, dtype=float)
+    K[0, 0] = K[1, 1] = 300.0  # 120 deg across 1024 px: wide for a pinhole, ordinary for a fisheye
+    pinhole = Camera(K=K, image_size=SIZE)
+    fisheye = Camera(K=K, dist=np.zeros(4), image_size=SIZE, model="fisheye")
+    from epipolar.diagnose.camera_metrics import intrinsics_metrics
+    from epipolar.diagnose.metrics import Inputs
+
+    matches = Matches.from_points(general.pts1, general.pts2)
+    wide = intrinsics_metrics(Inputs(matches, {}, None, pinhole, pinhole, SIZE, SIZE))
+    assert wide["field_of_view_deg"] > 100
+    assert (
+        intrinsics_metrics(Inputs(matches, {}, None, fisheye, fisheye, SIZE, SIZE))["field_of_view_deg"]
+        is None
+    )

@@ -87,7 +87,8 @@ def intrinsics_metrics(inp: Inputs) -> dict:
     ``principal_point_offset``: the larger of ``|cx - w/2| / w`` and ``|cy - h/2| / h`` over both
     cameras (0 at the centre, 0.5 on the border, above 0.5 outside the image); ``focal_aspect``: the
     larger of ``fx / fy`` and ``fy / fx`` over both cameras (1 for square pixels);
-    ``field_of_view_deg``: the wider of ``2 atan(w / 2 fx)`` and ``2 atan(h / 2 fy)`` over both cameras.
+    ``field_of_view_deg``: the wider of ``2 atan(w / 2 fx)`` and ``2 atan(h / 2 fy)`` over the pinhole
+    cameras (None for fisheye lenses).
     """
     out = {"principal_point_offset": None, "focal_aspect": None, "field_of_view_deg": None}
     if not inp.calibrated:
@@ -101,7 +102,8 @@ def intrinsics_metrics(inp: Inputs) -> dict:
         if size is not None:
             w, h = float(size[0]), float(size[1])
             offsets.append(max(abs(K[0, 2] - w / 2) / w, abs(K[1, 2] - h / 2) / h))
-            if K[0, 0] > 0 and K[1, 1] > 0:
+            # A pinhole's field of view; a fisheye's is no sign of a wrong focal.
+            if K[0, 0] > 0 and K[1, 1] > 0 and getattr(cam, "model", "pinhole") == "pinhole":
                 fovs.append(np.degrees(2 * max(np.arctan(w / (2 * K[0, 0])), np.arctan(h / (2 * K[1, 1])))))
     out["principal_point_offset"] = max(offsets) if offsets else None
     out["focal_aspect"] = max(aspects) if aspects else None
