@@ -98,8 +98,11 @@ def test_user_matches_skip_detection(rendered_pair):
 def test_threshold_is_in_pixels_of_the_working_image(rendered_pair):
     """The guide's rule: resize for speed, scale the thresholds with it (docs/conventions.md)."""
     side = max(rendered_pair.image1.shape[:2])
-    small = analyze(rendered_pair.image1, rendered_pair.image2, rendered_pair.K, max_image_side=side // 2)
-    full = analyze(rendered_pair.image1, rendered_pair.image2, rendered_pair.K, max_image_side=None)
+    kwargs = {"escalate": False}  # one attempt at each working side
+    small = analyze(
+        rendered_pair.image1, rendered_pair.image2, rendered_pair.K, max_image_side=side // 2, **kwargs
+    )
+    full = analyze(rendered_pair.image1, rendered_pair.image2, rendered_pair.K, max_image_side=None, **kwargs)
     assert full.matches.working_scale == 1.0
     assert small.matches.working_scale == pytest.approx(0.5, abs=0.01)
     for kind in ("F", "E"):

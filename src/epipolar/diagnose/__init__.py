@@ -1,14 +1,15 @@
 """Metrics, configuration label, verdict, reasons and suggested actions for one image pair.
 
-Reads what earlier steps stored (matches, fits, pose) and re-estimates nothing, except one optional
-F on the outliers (the second-motion check). Each check is a small function returning a ``Reason``
-(passed, failed or skipped, with its value, threshold and one sentence); the verdict follows: any
-failed "fail" check makes the result unreliable, any failed "warn" check makes it weak. The checks,
-their options, defaults and sources are listed in docs/diagnosis.md.
+Reads what earlier steps stored (matches, fits, pose) and re-estimates nothing, except the
+second-motion search (``motions``: a second F on the matches off the primary model, re-assignment,
+and the same fit on shuffled matches for the chance level). Each check is a small function returning
+a ``Reason`` (passed, failed or skipped, with its value, threshold and one sentence); the verdict
+follows: any failed "fail" check makes the result unreliable, any failed "warn" check makes it weak.
+The checks, their options, defaults and sources are listed in docs/diagnosis.md.
 
 Modules: ``metrics`` and ``camera_metrics`` (the numbers), ``evidence``, ``fit``, ``scene``,
-``calibration``, ``matching`` (the checks by family), ``decision`` (label, verdict, actions),
-``retry`` (the option change for ``analyze(..., retry=True)``).
+``calibration``, ``matching`` (the checks by family), ``motions`` (the second-motion search),
+``decision`` (label, verdict, actions), ``retry`` (the option change for ``analyze(..., retry=True)``).
 """
 
 from __future__ import annotations
@@ -73,20 +74,25 @@ def diagnose(
     )
     metrics = compute_metrics(inp, opts)
     primary = inp.primary
+    second = None
     if opts.extra_checks and opts.second_model:
-        metrics.update(matching.second_motion_metrics(inp, distinct_mask(matches), opts))
+        found, second = matching.second_motion_metrics(inp, distinct_mask(matches), opts)
+        metrics.update(found)
     threshold = primary.threshold_px if primary is not None else None
 
     reasons: list[Reason] = []
     if opts.extra_checks:
         reasons.append(calibration.units(metrics, threshold, opts))
+        reasons.append(calibration.intrinsics(metrics, calibrated, opts))
     reasons.append(evidence.enough_matches(metrics, opts))
     if primary is not None and reasons[-1].passed:
         reasons.append(evidence.model_found(primary))
-    if all(r.passed is not False for r in reasons) and primary is not None:
+    if all(r.passed is not False for r in reasons if r.check != "intrinsics") and primary is not None:
         reasons += [evidence.motion(metrics, opts)]
         if opts.extra_checks and reasons[-1].passed:
-            reasons.append(evidence.watermark(metrics, opts))
+            reasons.append(evidence.small_motion(metrics, opts))
+            if reasons[-1].passed:
+                reasons.append(evidence.watermark(metrics, opts))
         reasons += [
             evidence.enough_inliers(metrics, opts),
             evidence.inlier_ratio(metrics, opts),
@@ -105,16 +111,22 @@ def diagnose(
                 calibration.focal(metrics, calibrated, h.passed is False, opts),
                 calibration.distortion(metrics, opts),
                 matching.repeated_texture(metrics, opts),
-                matching.second_motion(metrics, opts),
+                matching.second_motion(metrics, opts, planar=h.passed is False),
                 matching.prior(metrics, expected_pose is not None, opts),
             ]
+    gates = ("enough_matches", "enough_inliers", "inlier_ratio")
+    if any(r.check in gates and r.passed is False and r.severity == "fail" for r in reasons):
+        reasons.append(evidence.matching(metrics, opts))
     by_check = {r.check: r for r in reasons}
+    flagged = "second_motion" in by_check and by_check["second_motion"].passed is False
     return Diagnosis(
         verdict(reasons),
         configuration(by_check, metrics, calibrated),
         metrics,
         tuple(reasons),
-        actions(reasons),
+        actions(reasons, matches.detector),
+        second_model=None if second is None or not flagged else second.F,
+        second_inliers=None if second is None or not flagged else second.inliers,
     )
 
 

@@ -9,17 +9,20 @@ from epipolar.diagnose.metrics import Inputs
 from epipolar.geometry import fundamental_from_essential, rotation_from_axis_angle, skew, to_homogeneous
 from epipolar.results import ModelFit
 
+#: Standard deviations of a one-dof Gaussian inside its 95 % cut-off: threshold = 1.96 sigma.
+CHI2_1DOF_95 = 1.96
+
 
 def undistorted_pixels(inp: Inputs, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Undistorted pixels of the given rows in each camera's skew-free pinhole (as E was scored)."""
     out = []
     for cam, pts in ((inp.camera1, inp.matches.pts1), (inp.camera2, inp.matches.pts2)):
-        K = _skew_free(cam)
+        K = skew_free(cam)
         out.append(to_homogeneous(cam.normalize(pts[rows])) @ K[:2].T)
     return out[0], out[1]
 
 
-def _skew_free(cam: Camera) -> np.ndarray:
+def skew_free(cam: Camera) -> np.ndarray:
     K = np.array(cam.K, dtype=np.float64)
     K[0, 1] = 0.0
     return K
@@ -37,7 +40,8 @@ def pose_uncertainty(inp: Inputs, distinct: np.ndarray) -> dict:
 
     Covariance ``sigma^2 (J^T J)^-1`` of the five pose parameters (a rotation increment and two
     tangent directions of t) from the Jacobian of the signed Sampson distances (px) of the E
-    inliers, with sigma their RMS (Hartley & Zisserman 5.2, result 5.10). It grows as parallax,
+    inliers, with sigma their RMS but at least ``threshold / 1.96`` (Hartley & Zisserman 5.2, result
+    5.10). It grows as parallax,
     inlier count or their spread shrink, which is what makes a translation direction untrustworthy.
     """
     out = {"rotation_std_deg": None, "translation_std_deg": None}
@@ -48,7 +52,7 @@ def pose_uncertainty(inp: Inputs, distinct: np.ndarray) -> dict:
     if rows.size < 8:
         return out
     x1, x2 = (to_homogeneous(p) for p in undistorted_pixels(inp, rows))
-    K1, K2 = _skew_free(inp.camera1), _skew_free(inp.camera2)
+    K1, K2 = skew_free(inp.camera1), skew_free(inp.camera2)
     R0, t0 = np.asarray(pose.R), np.asarray(pose.t) / np.linalg.norm(pose.t)
     b1 = np.cross(t0, [1.0, 0, 0] if abs(t0[0]) < 0.9 else [0, 1.0, 0])
     b1 /= np.linalg.norm(b1)
@@ -63,7 +67,10 @@ def pose_uncertainty(inp: Inputs, distinct: np.ndarray) -> dict:
     r0 = residuals(np.zeros(5))
     h = 1e-6
     J = np.stack([(residuals(h * np.eye(5)[k]) - r0) / h for k in range(5)], axis=1)
-    sigma2 = float(np.sum(r0**2) / max(rows.size - 5, 1))
+    # The RMS of inliers selected by a threshold underestimates the noise (the tail beyond it is cut
+    # off, and keypoint errors found on a downscaled copy are correlated along the image): never
+    # assume less noise than the threshold itself declares, threshold = 1.96 sigma (its 95 % cut-off).
+    sigma2 = max(float(np.sum(r0**2) / max(rows.size - 5, 1)), (fit.threshold_px / CHI2_1DOF_95) ** 2)
     try:
         cov = sigma2 * np.linalg.inv(J.T @ J)
     except np.linalg.LinAlgError:
@@ -71,6 +78,36 @@ def pose_uncertainty(inp: Inputs, distinct: np.ndarray) -> dict:
     std = lambda block: float(np.degrees(np.sqrt(max(np.linalg.eigvalsh(block).max(), 0.0))))  # noqa: E731
     out["rotation_std_deg"] = min(std(cov[:3, :3]), 180.0)
     out["translation_std_deg"] = min(std(cov[3:, 3:]), 180.0)
+    return out
+
+
+def intrinsics_metrics(inp: Inputs) -> dict:
+    """What K alone says, whatever the scene: where the principal point lies and the pixel aspect.
+
+    ``principal_point_offset``: the larger of ``|cx - w/2| / w`` and ``|cy - h/2| / h`` over both
+    cameras (0 at the centre, 0.5 on the border, above 0.5 outside the image); ``focal_aspect``: the
+    larger of ``fx / fy`` and ``fy / fx`` over both cameras (1 for square pixels);
+    ``field_of_view_deg``: the wider of ``2 atan(w / 2 fx)`` and ``2 atan(h / 2 fy)`` over the pinhole
+    cameras (None for fisheye lenses).
+    """
+    out = {"principal_point_offset": None, "focal_aspect": None, "field_of_view_deg": None}
+    if not inp.calibrated:
+        return out
+    offsets, aspects, fovs = [], [], []
+    for cam, size in ((inp.camera1, inp.size1), (inp.camera2, inp.size2)):
+        K = np.asarray(cam.K, dtype=np.float64)
+        if K[0, 0] > 0 and K[1, 1] > 0:
+            aspects.append(max(K[0, 0] / K[1, 1], K[1, 1] / K[0, 0]))
+        size = cam.image_size or size
+        if size is not None:
+            w, h = float(size[0]), float(size[1])
+            offsets.append(max(abs(K[0, 2] - w / 2) / w, abs(K[1, 2] - h / 2) / h))
+            # A pinhole's field of view; a fisheye's is no sign of a wrong focal.
+            if K[0, 0] > 0 and K[1, 1] > 0 and getattr(cam, "model", "pinhole") == "pinhole":
+                fovs.append(np.degrees(2 * max(np.arctan(w / (2 * K[0, 0])), np.arctan(h / (2 * K[1, 1])))))
+    out["principal_point_offset"] = max(offsets) if offsets else None
+    out["focal_aspect"] = max(aspects) if aspects else None
+    out["field_of_view_deg"] = float(max(fovs)) if fovs else None
     return out
 
 

@@ -6,34 +6,66 @@ import numpy as np
 
 from epipolar.config import DiagnosisOptions
 from epipolar.diagnose.metrics import Inputs
-from epipolar.estimation.backends import BACKENDS, RansacSettings
-from epipolar.estimation.fits import fit_fundamental
+from epipolar.diagnose.motions import SecondMotion, find_second_motion
 from epipolar.results import Reason
 
-SECOND_MODEL_ITERATIONS = 600
 
-
-def second_motion_metrics(inp: Inputs, distinct: np.ndarray, opts: DiagnosisOptions) -> dict:
-    """Fit F again on the outliers; strong support means a second rigid motion (a moving object)."""
-    out = {"second_model_inliers": None}
-    primary = inp.primary
+def second_motion_metrics(
+    inp: Inputs, distinct: np.ndarray, opts: DiagnosisOptions
+) -> tuple[dict, SecondMotion | None]:
+    """The second-motion search (``diagnose.motions``) beside F, and its numbers."""
+    keys = ("inliers", "chance", "significance", "coherence", "ambiguity")
+    out: dict = {f"second_model_{k}": None for k in keys}
+    primary = inp.primary if inp.calibrated else inp.models.get("F")
     if primary is None or not primary.ok:
-        return out
-    # Clear outliers only: matches just over the threshold belong to the first motion (same geometry,
-    # larger noise) and would hand a refit the first model again.
-    rest = np.flatnonzero(distinct & (primary.residuals > opts.second_model_factor * primary.threshold_px))
-    if rest.size < max(opts.min_inliers, 8):
-        out["second_model_inliers"] = 0
-        return out
-    backend = primary.backend if primary.backend in BACKENDS else None
-    # A motion worth reporting holds at least half of these matches; 7-point samples then find it with
-    # 99 % confidence in log(0.01) / log(1 - 0.5^7) = 588 iterations, so 600 are enough (and cheap).
-    settings = RansacSettings(seed=0, confidence=0.99, max_iterations=SECOND_MODEL_ITERATIONS)
-    fit = fit_fundamental(
-        inp.matches.pts1[rest], inp.matches.pts2[rest], primary.threshold_px, backend, settings
+        return out, None
+    pts1, pts2 = inp.matches.pts1, inp.matches.pts2
+    F1 = np.asarray(primary.matrix)
+    if primary.kind == "E":
+        # Calibrated: search in undistorted pixels with E's F, as E was scored (a raw-pixel F does not
+        # fit a distorted lens, and its misfit would look like a second motion).
+        from epipolar.diagnose.camera_metrics import skew_free, undistorted_pixels
+        from epipolar.geometry import fundamental_from_essential
+
+        pts1, pts2 = undistorted_pixels(inp, np.arange(len(inp.matches)))
+        F1 = fundamental_from_essential(F1, skew_free(inp.camera1), skew_free(inp.camera2))
+    # Calibrated, a match F explains is the primary motion's too: E is tighter than F (5 dof against
+    # 7), and what only F keeps (lens residue, matches along the epipolar lines) is no second motion.
+    # (Uncalibrated, F itself is re-fitted in the search, so it can give back what it absorbed.)
+    F = inp.models.get("F")
+    explained = None
+    if primary.kind == "E" and F is not None and F.ok:
+        explained = np.asarray(F.residuals)
+    found = find_second_motion(
+        pts1, pts2, F1, primary.threshold_px, distinct, opts, primary.backend, explained
     )
-    out["second_model_inliers"] = fit.num_inliers if fit.ok else 0
-    return out
+    out["second_model_inliers"] = found.num_inliers
+    measured = found.F is not None and np.isfinite(found.chance)
+    out["second_model_chance"] = found.chance if measured else None
+    out["second_model_significance"] = float(found.significance) if measured else None
+    out["second_model_coherence"] = found.coherence if found.F is not None else None
+    if found.F is not None:
+        ratios = np.asarray(inp.matches.ratios)
+        first = primary.inliers & distinct & ~found.inliers
+        out["second_model_ambiguity"] = rank_shift(ratios[found.inliers], ratios[first])
+    return out, found
+
+
+def rank_shift(a: np.ndarray, b: np.ndarray) -> float | None:
+    """Mann-Whitney rank statistic of ``a`` above ``b``, in standard deviations (normal approximation).
+
+    Applied to the descriptor ratios of the second model's matches against the primary's inliers: a
+    real moving object brings correct matches, as distinctive as the primary's; wrong matches on
+    repeated structure that agree with another F have clearly higher (more ambiguous) ratios (Lowe
+    2004, fig. 11). None when the ratios are unknown (matches given by the caller).
+    """
+    a, b = a[np.isfinite(a)], b[np.isfinite(b)]
+    if a.size < 2 or b.size < 2:
+        return None
+    ranks = np.argsort(np.argsort(np.concatenate([a, b]))) + 1.0
+    u = ranks[: a.size].sum() - a.size * (a.size + 1) / 2
+    mean, std = a.size * b.size / 2, np.sqrt(a.size * b.size * (a.size + b.size + 1) / 12)
+    return float((u - mean) / std)
 
 
 def repeated_texture(m: dict, opts: DiagnosisOptions) -> Reason:
@@ -54,18 +86,46 @@ def repeated_texture(m: dict, opts: DiagnosisOptions) -> Reason:
     return Reason("repeated_texture", share, opts.max_many_to_one_share, ok, text, severity="warn")
 
 
-def second_motion(m: dict, opts: DiagnosisOptions) -> Reason:
-    n2 = m.get("second_model_inliers")
-    if n2 is None:
-        return Reason(
-            "second_motion", None, None, None, "Skipped: no primary model or check disabled.", "warn"
-        )
-    need = max(opts.weak_inliers, int(np.ceil(opts.min_second_model_share * m["num_inliers"])))
-    ok = n2 < need
-    text = f"A second F on the outliers keeps {n2} matches (a second motion needs {need})" + (
-        "." if ok else ": part of the scene moves differently (moving objects) or two surfaces compete."
+def second_motion(m: dict, opts: DiagnosisOptions, planar: bool = False) -> Reason:
+    """A second F with significantly more exclusive matches than shuffled matches give: a moving object.
+
+    Not when its matches are significantly more ambiguous (descriptor ratio) than the primary's
+    inliers: those are wrong matches on repeated structure that happen to agree with another F.
+    """
+    n2, chance, z = (
+        m.get(k) for k in ("second_model_inliers", "second_model_chance", "second_model_significance")
     )
-    return Reason("second_motion", n2, need, ok, text, severity="warn")
+    bound = opts.second_model_significance
+    if n2 is None or planar:
+        why = (
+            "on a plane every F = [e']x H fits, so another F is another epipole, not another motion"
+            if planar
+            else "no primary model or check disabled"
+        )
+        return Reason("second_motion", None, None, None, f"Skipped: {why}.", "warn")
+    if z is None:
+        text = (
+            f"No second F explains {opts.min_inliers} matches the primary does not (best {n2}): one motion."
+        )
+        return Reason("second_motion", 0.0, bound, True, text, severity="warn")
+    text = (
+        f"A second F explains {n2} matches the primary does not; shuffled matches give {chance:.0f} "
+        f"({z:+.1f} standard deviations; a second motion needs {bound:g} and {opts.min_inliers} matches)"
+    )
+    ambiguity = m.get("second_model_ambiguity")
+    if z >= bound and n2 >= opts.min_inliers and ambiguity is not None and ambiguity >= bound:
+        text += (
+            f", but their descriptor ratios are {ambiguity:.1f} standard deviations more ambiguous than "
+            "the primary inliers': wrong matches on repeated structure, not a moving object."
+        )
+        return Reason("second_motion", z, bound, True, text, severity="warn")
+    ok = z < bound or n2 < opts.min_inliers
+    text += (
+        "."
+        if ok
+        else ": part of the scene moves differently (a moving object); the model describes one motion."
+    )
+    return Reason("second_motion", z, bound, ok, text, severity="warn")
 
 
 def prior(m: dict, given: bool, opts: DiagnosisOptions) -> Reason:

@@ -223,5 +223,8 @@ def apply_plane_model(
         pose = replace(pose, alternatives=alternatives)
     reasons = [*diagnosis.reasons, reason]
     return pose, replace(
-        diagnosis, verdict=verdict(reasons), reasons=tuple(reasons), actions=actions(reasons)
+        diagnosis,
+        verdict=verdict(reasons),
+        reasons=tuple(reasons),
+        actions=actions(reasons, matches.detector),
     )

@@ -285,7 +285,14 @@ def rectify_with_rig(left: np.ndarray, right: np.ndarray, rig: StereoRig) -> Rec
 
 
 #: No epipolar geometry at all: rectifying from F would warp by an arbitrary matrix (refused).
-_NO_EPIPOLAR_GEOMETRY = {"degenerate", "watermark", "panoramic", "no_overlap"}
+_NO_EPIPOLAR_GEOMETRY = {
+    "degenerate",
+    "small_motion",
+    "watermark",
+    "panoramic",
+    "matching_failed",
+    "no_overlap",
+}
 #: F is ill-conditioned (a dominant plane): the result is returned, with a reason.
 _ILL_POSED_F = {"planar", "planar_or_panoramic"}
 
