@@ -7,7 +7,7 @@ from epipolar.features import DETECTORS, detect, match
 from epipolar.io.images import to_gray
 
 
-@pytest.mark.parametrize("name", sorted(DETECTORS))
+@pytest.mark.parametrize("name", sorted(n for n, spec in DETECTORS.items() if spec.learned is None))
 def test_every_detector_finds_and_matches_on_a_real_pair(name, motorcycle):
     g1, g2 = to_gray(motorcycle.left), to_gray(motorcycle.right)
     f1, f2 = detect(g1, name, 1500), detect(g2, name, 1500)

@@ -256,6 +256,9 @@ PRESETS: dict[str, AnalyzeOptions] = {
     "fast": AnalyzeOptions(features="orb", max_features=2000, max_image_side=1024),
     # Best localization: SIFT on an image downscaled to 1600 px.
     "accurate": AnalyzeOptions(features="sift", max_features=8000, max_image_side=1600),
+    # XFeat + LighterGlue (the `learned` extra) at the budget and resolution its authors evaluate
+    # (4096 keypoints, VGA-to-1024 px images; Potje et al. 2024, sec. 4); see docs/benchmarks.md.
+    "learned": AnalyzeOptions(features="xfeat", max_features=4096, max_image_side=1024),
 }
 
 
@@ -282,4 +285,9 @@ def make_options(
         hint = f"; did you mean {', '.join(close)}?" if close else ""
         raise OptionError(f"{name}: unknown option{hint}")
     diagnosis = replace(base.diagnosis, **{k: v for k, v in overrides.items() if k in diag})
-    return replace(base, diagnosis=diagnosis, **{k: v for k, v in overrides.items() if k in top})
+    options = replace(base, diagnosis=diagnosis, **{k: v for k, v in overrides.items() if k in top})
+    if DETECTORS[options.features].learned is not None:  # fail before any image is read
+        from epipolar.learned import require
+
+        require(f"features={options.features!r}")
+    return options

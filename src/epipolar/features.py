@@ -2,6 +2,9 @@
 
 Registries, not flags: ``DETECTORS`` maps a name to a factory, and every user-facing list of choices
 (CLI, options validation) is read from it. Images are converted to grayscale once, by the caller.
+``"xfeat"`` is learned (XFeat keypoints matched by LighterGlue, the optional ``learned`` extra): its
+code lives in ``epipolar.learned`` and is imported only when it is used, so torch is never loaded
+for the OpenCV detectors.
 """
 
 from __future__ import annotations
@@ -18,10 +21,16 @@ from epipolar.results import Matches
 
 @dataclass(frozen=True)
 class DetectorSpec:
-    """How to build one OpenCV detector and compare its descriptors."""
+    """How to build one OpenCV detector and compare its descriptors.
 
-    create: Callable[[int], cv2.Feature2D]
+    ``learned`` names a matcher of ``epipolar.learned`` (``create`` is then None): detection and
+    matching go through the model instead of OpenCV and brute force.
+    """
+
+    create: Callable[[int], cv2.Feature2D] | None
     norm: int  # cv2.NORM_HAMMING for binary descriptors, cv2.NORM_L2 for float ones
+    learned: str | None = None
+    descriptor_size: int | None = None  # learned descriptors' length (OpenCV's come from the detector)
 
 
 def _create_orb(max_features: int) -> cv2.Feature2D:
@@ -44,6 +53,7 @@ DETECTORS: dict[str, DetectorSpec] = {
     "orb": DetectorSpec(_create_orb, cv2.NORM_HAMMING),
     "sift": DetectorSpec(_create_sift, cv2.NORM_L2),
     "akaze": DetectorSpec(_create_akaze, cv2.NORM_HAMMING),
+    "xfeat": DetectorSpec(None, cv2.NORM_L2, learned="lighterglue", descriptor_size=64),
 }
 
 
@@ -55,8 +65,10 @@ class Features:
         pts: (K, 2) float64 pixel (x, y) at the input image's resolution.
         descriptors: (K, D) uint8 (binary) or float32 descriptors.
         responses: (K,) detector response, larger is stronger.
-        sizes: (K,) keypoint diameter in px (input resolution).
+        sizes: (K,) keypoint diameter in px (input resolution); NaN for XFeat, which has no scale.
         detector: registry name.
+        image_size: ``(width, height)`` of the input image, which a learned matcher normalizes the
+            points by; None when unknown (features built by hand).
     """
 
     pts: np.ndarray
@@ -64,6 +76,7 @@ class Features:
     responses: np.ndarray
     sizes: np.ndarray
     detector: str
+    image_size: tuple[int, int] | None = None
 
     def __len__(self) -> int:
         return int(self.pts.shape[0])
@@ -93,31 +106,49 @@ def detect(
     if gray.ndim != 2 or gray.dtype != np.uint8:
         raise InputError(f"gray: expected a (H, W) uint8 image, got {gray.shape} {gray.dtype}")
     spec = DETECTORS[detector]
+    if spec.learned is not None:
+        from epipolar.learned import require
+
+        require(f"detector={detector!r}")
+    sx, sy = (scale, scale) if np.isscalar(scale) else scale
+    # working_gray rounds each side of the input times its scale, so this recovers the input size.
+    image_size = (round(gray.shape[1] / sx), round(gray.shape[0] / sy))
     if min(gray.shape) < 2:  # OpenCV's pyramids assert on 1-pixel-thin images; nothing to detect there
-        return _no_features(detector)
-    try:
-        keypoints, descriptors = spec.create(max_features).detectAndCompute(gray, None)
-    except cv2.error as exc:
-        raise BackendError(f"{detector} detection failed in OpenCV: {exc.err}") from None
-    if descriptors is None or len(keypoints) == 0:
-        return _no_features(detector)
-    pts = np.array([kp.pt for kp in keypoints], dtype=np.float64)
-    responses = np.array([kp.response for kp in keypoints], dtype=np.float64)
-    sizes = np.array([kp.size for kp in keypoints], dtype=np.float64)
-    if len(keypoints) > max_features:  # AKAZE ignores the budget
+        return _no_features(detector, image_size)
+    if spec.learned is not None:
+        pts, descriptors, responses, sizes = _detect_learned(gray, max_features)
+    else:
+        try:
+            keypoints, descriptors = spec.create(max_features).detectAndCompute(gray, None)
+        except cv2.error as exc:
+            raise BackendError(f"{detector} detection failed in OpenCV: {exc.err}") from None
+        if descriptors is None or len(keypoints) == 0:
+            return _no_features(detector, image_size)
+        pts = np.array([kp.pt for kp in keypoints], dtype=np.float64)
+        responses = np.array([kp.response for kp in keypoints], dtype=np.float64)
+        sizes = np.array([kp.size for kp in keypoints], dtype=np.float64)
+    if len(pts) > max_features:  # AKAZE ignores the budget
         keep = np.argsort(-responses, kind="stable")[:max_features]
         pts, descriptors, responses, sizes = pts[keep], descriptors[keep], responses[keep], sizes[keep]
-    sx, sy = (scale, scale) if np.isscalar(scale) else scale
     if (sx, sy) != (1.0, 1.0):
         pts = (pts + 0.5) / np.array([sx, sy]) - 0.5
         sizes = sizes / np.sqrt(sx * sy)
-    return Features(pts, descriptors, responses, sizes, detector)
+    return Features(pts, descriptors, responses, sizes, detector, image_size)
 
 
-def _no_features(detector: str) -> Features:
-    binary = DETECTORS[detector].norm == cv2.NORM_HAMMING
-    descriptors = np.zeros((0, 32), np.uint8) if binary else np.zeros((0, 128), np.float32)
-    return Features(np.zeros((0, 2)), descriptors, np.zeros(0), np.zeros(0), detector)
+def _detect_learned(gray: np.ndarray, max_features: int):
+    from epipolar.learned.xfeat import detect as xfeat_detect
+
+    pts, descriptors, scores = xfeat_detect(gray, max_features)
+    return pts, descriptors, scores, np.full(len(pts), np.nan)
+
+
+def _no_features(detector: str, image_size: tuple[int, int] | None = None) -> Features:
+    spec = DETECTORS[detector]
+    binary = spec.norm == cv2.NORM_HAMMING
+    width = spec.descriptor_size or (32 if binary else 128)
+    descriptors = np.zeros((0, width), np.uint8 if binary else np.float32)
+    return Features(np.zeros((0, 2)), descriptors, np.zeros(0), np.zeros(0), detector, image_size)
 
 
 def match(
@@ -128,6 +159,10 @@ def match(
     top_k: int | None = None,
 ) -> Matches:
     """Match descriptors by brute force with Lowe's ratio test and optional mutual check.
+
+    Learned features (``"xfeat"``) are matched by their learned matcher instead (LighterGlue, whose
+    assignment is already mutual and confidence-filtered): ``ratio`` and ``cross_check`` do not apply
+    to them, ``distances`` are 1 - confidence and ``ratios`` NaN.
 
     Args:
         features1, features2: keypoints of image 1 and image 2 (same detector).
@@ -144,6 +179,8 @@ def match(
             f"features2: expected the same detector as features1 ({features1.detector!r}), "
             f"got {features2.detector!r}"
         )
+    if DETECTORS[features1.detector].learned is not None:
+        return _match_learned(features1, features2, top_k)
     norm = DETECTORS[features1.detector].norm
     counts = {"keypoints1": len(features1), "keypoints2": len(features2)}
     matcher_name = "bf" + ("+ratio" if ratio else "") + ("+cross" if cross_check else "")
@@ -185,6 +222,27 @@ def match(
     counts["matches"] = int(order.size)
     indices = np.stack([query[order], train[order]], axis=1) if order.size else np.zeros((0, 2), np.int64)
     return _matches(features1, features2, indices, best[order], ratios[order], matcher_name, counts)
+
+
+def _match_learned(features1: Features, features2: Features, top_k: int | None) -> Matches:
+    from epipolar.learned import require
+    from epipolar.learned.lighterglue import match as lighterglue_match
+
+    require(f"detector={features1.detector!r}")
+    matcher_name = DETECTORS[features1.detector].learned
+    for name, f in (("features1", features1), ("features2", features2)):
+        if f.image_size is None and len(f):
+            raise InputError(f"{name}: expected the image size (width, height) for {matcher_name}, got None")
+    indices, scores = lighterglue_match(
+        features1.pts, features1.descriptors, features1.image_size,
+        features2.pts, features2.descriptors, features2.image_size,
+    )  # fmt: skip
+    counts = {"keypoints1": len(features1), "keypoints2": len(features2), "candidates": int(len(indices))}
+    if top_k is not None:
+        indices, scores = indices[:top_k], scores[:top_k]
+    counts["matches"] = int(len(indices))
+    ratios = np.full(len(indices), np.nan)
+    return _matches(features1, features2, indices, 1.0 - scores, ratios, matcher_name, counts)
 
 
 def first_occurrences(pts1: np.ndarray, pts2: np.ndarray) -> np.ndarray:

@@ -1,5 +1,8 @@
 """On-disk feature cache: each image's keypoints and descriptors computed once, reused by every pair.
 
+Every detector is stored alike (XFeat's float descriptors as SIFT's), with the input image's size,
+which LighterGlue needs besides the keypoints and descriptors to match them.
+
 An entry is keyed by the SHA-256 of the image file's bytes and by the feature settings (detector,
 budget, working resolution), so a renamed copy hits and an edited image misses. Entries are written
 to a temporary file in the same folder and moved into place with ``os.replace``, which is atomic on
@@ -71,14 +74,16 @@ class FeatureCache:
         try:
             with np.load(self.path(digest), allow_pickle=False) as data:
                 meta = json.loads(bytes(data["meta"]).decode("utf-8"))
+                # The image size is what a learned matcher (LighterGlue) normalizes the points by.
+                size = (int(meta["size"][0]), int(meta["size"][1]))
                 features = Features(
-                    data["pts"], data["descriptors"], data["responses"], data["sizes"], meta["detector"]
+                    data["pts"], data["descriptors"], data["responses"], data["sizes"], meta["detector"], size
                 )
-        except (OSError, KeyError, ValueError, zipfile.BadZipFile):
+        except (OSError, KeyError, ValueError, IndexError, TypeError, zipfile.BadZipFile):
             return None
         if meta.get("settings") != self.settings.tag:
             return None
-        return features, (int(meta["size"][0]), int(meta["size"][1]))
+        return features, size
 
     def store(self, digest: str, features: Features, size: tuple[int, int]) -> None:
         target = self.path(digest)

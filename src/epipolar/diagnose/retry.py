@@ -23,14 +23,17 @@ _RANK = {"reliable": 0, "weak": 1, "unreliable": 2}
 def retry_overrides(diagnosis: Diagnosis, opts: AnalyzeOptions, matches_given: bool) -> dict[str, Any] | None:
     """Option overrides for a second attempt, or None when a retry cannot help.
 
-    - too little evidence (matches, inliers, model, coverage, pose uncertainty): a richer detector
-      (ORB -> SIFT) or twice the feature budget;
+    - too little evidence (matches, inliers, model, coverage, pose uncertainty), or inliers past the
+      viewpoint change a descriptor survives: the learned matcher (the ``learned`` preset) when the
+      features are classical and the extra is installed;
+    - otherwise too little evidence: a richer detector (ORB -> SIFT) or twice the feature budget;
     - residuals piled up at the threshold: twice the threshold;
     - repeated texture: mutual nearest neighbours only (cross_check).
-    Scene-level failures (identical images, plane, rotation, parallax, prior) and misuse are not retried.
+    Scene-level failures (identical images, plane, rotation, parallax, prior) and misuse are not retried;
+    nor is "no overlap", except by the learned matcher.
     """
     failed = {r.check for r in diagnosis.failed if r.severity != "info"}
-    if not failed or failed & _SCENE or diagnosis.configuration in ("degenerate", "watermark", "no_overlap"):
+    if not failed or failed & _SCENE or diagnosis.configuration in ("degenerate", "watermark"):
         return None
     # More and better-spread inliers also shrink the pose uncertainty.
     evidence = {
@@ -41,6 +44,11 @@ def retry_overrides(diagnosis: Diagnosis, opts: AnalyzeOptions, matches_given: b
         "coverage",
         "pose_uncertainty",
     }
+    learned = _learned_matcher(opts) if not matches_given else None
+    if learned is not None and failed & (evidence | {"viewpoint"}):
+        return learned  # "no overlap" judged from classical matches may be failed matching: try it
+    if diagnosis.configuration == "no_overlap":
+        return None
     if failed & evidence and not matches_given:
         if opts.features == "orb":
             return {"features": "sift"}
@@ -50,6 +58,22 @@ def retry_overrides(diagnosis: Diagnosis, opts: AnalyzeOptions, matches_given: b
     if "repeated_texture" in failed and not matches_given and not opts.cross_check:
         return {"cross_check": True}
     return None
+
+
+def _learned_matcher(opts: AnalyzeOptions) -> dict[str, Any] | None:
+    """The ``learned`` preset's features, budget and resolution, when the extra is there and not yet used."""
+    from epipolar.config import PRESETS
+    from epipolar.features import DETECTORS
+    from epipolar.learned import available
+
+    if DETECTORS[opts.features].learned is not None or not available():
+        return None
+    preset = PRESETS["learned"]
+    return {
+        "features": preset.features,
+        "max_features": preset.max_features,
+        "max_image_side": preset.max_image_side,
+    }
 
 
 def better(first: Diagnosis, second: Diagnosis) -> bool:

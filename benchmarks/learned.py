@@ -1,0 +1,150 @@
+"""Learned matching (XFeat + LighterGlue, the `learned` extra) against SIFT on every shared pose set.
+
+Protocol (benchmarks/pose.py's, docs/BENCHMARKS.md): images downscaled so the longer side is 1024 px
+(K scaled to match); SIFT 4000 + brute-force L2 + ratio 0.8 against XFeat 4096 + LighterGlue (the
+``learned`` preset); the same estimator for both, ``epipolar.estimate_pose`` with its defaults (PoseLib,
+1 px at the working resolution); error = max(rotation, translation direction) in degrees, a failure
+counts as 180; AUC at 5 / 10 / 20 deg.
+
+Each (set, method) runs in a fresh process, so "peak MB" is that process's peak resident memory
+(Python, OpenCV, torch and the model included). "s / pair" is detection of both images + matching +
+estimation, the model load (once per process) excluded and shown apart. The verdict columns run
+``epipolar.analyze`` on the same matches (the options of that method: the ``learned`` preset for
+XFeat) and count the pairs it calls reliable, and of those the ones whose pose is more than 10 deg off.
+
+    .venv/bin/python benchmarks/learned.py [--data ../shared/data] [--max-pairs N] [--sets scannet ...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing
+import resource
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+DEFAULT_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+WORKING_SIDE = 1024
+WRONG_DEG = 10.0
+METHODS = {
+    # label: (detector, budget, AnalyzeOptions overrides of analyze on the same matches)
+    "SIFT 4000 + ratio 0.8": ("sift", 4000, {"features": "sift", "max_features": 4000}),
+    "XFeat 4096 + LighterGlue": ("xfeat", 4096, {"preset": "learned"}),
+}
+SETS = {
+    "scannet": "superglue_scannet_sample",
+    "fountain": "strecha_fountain-P11",
+    "entry": "strecha_entry-P10",
+    "kitti1": "kitti_odometry_seq1",
+}
+
+
+def load_pairs(name: str, data: Path, max_pairs: int | None):
+    from epipolar.bench.datasets import kitti_pairs, scannet_pairs, strecha_pairs
+
+    root = data / "pose" / SETS[name]
+    pairs = {"scannet": scannet_pairs, "kitti1": kitti_pairs}.get(name, strecha_pairs)(root)
+    if max_pairs is not None and len(pairs) > max_pairs:  # evenly spread, so every gap stays represented
+        pairs = [pairs[i] for i in np.linspace(0, len(pairs) - 1, max_pairs).round().astype(int)]
+    return pairs
+
+
+def run_method(name: str, method: str, data: str, max_pairs: int | None) -> dict:
+    """Evaluate one method on one set in this (fresh) process."""
+    import epipolar
+    from epipolar.features import detect, match
+    from epipolar.geometry import pose_error_deg
+    from epipolar.io.images import load_image
+    from epipolar.results import Matches
+    from epipolar.twoview import working_gray
+
+    detector, budget, analyze_options = METHODS[method]
+    load_s = 0.0
+    if detector == "xfeat":
+        from epipolar.learned.models import load_models
+
+        tic = time.perf_counter()
+        load_models()
+        load_s = time.perf_counter() - tic
+    out = {"errors": [], "seconds": [], "reliable": 0, "reliable_wrong": 0, "matches": []}
+    for pair in load_pairs(name, Path(data), max_pairs):
+        images = [load_image(pair.image1, "image1"), load_image(pair.image2, "image2")]
+        tic = time.perf_counter()
+        features, scales = [], []
+        for image in images:
+            gray, scale = working_gray(image, WORKING_SIDE)
+            features.append(detect(gray, detector, budget))
+            scales.append(np.array(scale))
+        found = match(features[0], features[1], ratio=0.8)
+        cam1, cam2 = pair.camera1.scaled(*scales[0]), pair.camera2.scaled(*scales[1])
+        error = 180.0
+        if len(found) >= 5:
+            pose = epipolar.estimate_pose(found.pts1, found.pts2, cam1, cam2)
+            if pose.ok:
+                error = pose_error_deg(pose.R, pose.t, pair.R, pair.t)
+        out["seconds"].append(time.perf_counter() - tic)
+        out["errors"].append(error)
+        out["matches"].append(len(found))
+        # The verdict on the same matches, in input-image pixels with the input cameras.
+        full = Matches(
+            (np.asarray(found.pts1) + 0.5) / scales[0] - 0.5,
+            (np.asarray(found.pts2) + 0.5) / scales[1] - 0.5,
+            found.indices, found.distances, found.ratios, found.detector, found.matcher, dict(found.counts),
+        )  # fmt: skip
+        result = epipolar.analyze(
+            images[0], images[1], pair.camera1, pair.camera2, matches=full, **analyze_options
+        )
+        if result.verdict == "reliable":
+            out["reliable"] += 1
+            pose = result.pose
+            off = 180.0 if pose is None else pose_error_deg(pose.R, pose.t, pair.R, pair.t)
+            out["reliable_wrong"] += int(off > WRONG_DEG)
+    out["load_s"] = load_s
+    out["peak_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--data", type=Path, default=DEFAULT_DATA)
+    parser.add_argument("--max-pairs", type=int, default=None, help="at most this many pairs per set")
+    parser.add_argument("--sets", nargs="+", choices=sorted(SETS), default=list(SETS))
+    args = parser.parse_args()
+    from epipolar.bench.metrics import pose_auc
+
+    print(
+        "| set (pairs) | method | AUC@5 | AUC@10 | AUC@20 | median matches | s / pair | "
+        "model load s | peak MB | analyze: reliable | reliable and > 10 deg off |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    spawn = multiprocessing.get_context("spawn")
+    summary = []
+    for name in args.sets:
+        rows = {}
+        for method in METHODS:
+            with ProcessPoolExecutor(1, mp_context=spawn) as pool:
+                job = pool.submit(run_method, name, method, str(args.data), args.max_pairs)
+                row = rows[method] = job.result()
+            auc = row["auc"] = pose_auc(row["errors"])
+            print(
+                f"| {name} ({len(row['errors'])}) | {method} | {auc[0]:.1f} | {auc[1]:.1f} | {auc[2]:.1f} | "
+                f"{np.median(row['matches']):.0f} | {np.mean(row['seconds']):.2f} | {row['load_s']:.1f} | "
+                f"{row['peak_mb']:.0f} | {row['reliable']} | {row['reliable_wrong']} |",
+                flush=True,
+            )
+        sift, xfeat = rows.values()
+        summary.append(
+            f"{name}: AUC@5 XFeat - SIFT = {xfeat['auc'][0] - sift['auc'][0]:+.1f}, "
+            f"AUC@10 XFeat = {xfeat['auc'][1]:.1f}, time XFeat / SIFT = "
+            f"{np.mean(xfeat['seconds']) / np.mean(sift['seconds']):.1f}x"
+        )
+    print()
+    for line in summary:
+        print(f"- {line}")
+
+
+if __name__ == "__main__":
+    main()
