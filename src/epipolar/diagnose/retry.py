@@ -23,10 +23,10 @@ _RANK = {"reliable": 0, "weak": 1, "unreliable": 2}
 def retry_overrides(diagnosis: Diagnosis, opts: AnalyzeOptions, matches_given: bool) -> dict[str, Any] | None:
     """Option overrides for a second attempt, or None when a retry cannot help.
 
-    - too little evidence (matches, inliers, model, coverage, pose uncertainty), or inliers past the
-      viewpoint change a descriptor survives: the learned matcher (the ``learned`` preset) when the
-      features are classical and the extra is installed;
-    - otherwise too little evidence: a richer detector (ORB -> SIFT) or twice the feature budget;
+    - too little evidence (matches, inliers, model, coverage, pose uncertainty) with ORB: SIFT;
+    - too little evidence with SIFT / AKAZE, or inliers past the viewpoint change a descriptor
+      survives: the learned matcher (the ``learned`` preset) when the extra is installed;
+    - otherwise too little evidence: twice the feature budget;
     - residuals piled up at the threshold: twice the threshold;
     - repeated texture: mutual nearest neighbours only (cross_check).
     Scene-level failures (identical images, plane, rotation, parallax, prior) and misuse are not retried;
@@ -44,14 +44,15 @@ def retry_overrides(diagnosis: Diagnosis, opts: AnalyzeOptions, matches_given: b
         "coverage",
         "pose_uncertainty",
     }
+    thin = bool(failed & evidence) and not matches_given
+    if thin and opts.features == "orb" and diagnosis.configuration != "no_overlap":
+        return {"features": "sift"}
     learned = _learned_matcher(opts) if not matches_given else None
     if learned is not None and failed & (evidence | {"viewpoint"}):
         return learned  # "no overlap" judged from classical matches may be failed matching: try it
     if diagnosis.configuration == "no_overlap":
         return None
-    if failed & evidence and not matches_given:
-        if opts.features == "orb":
-            return {"features": "sift"}
+    if thin:
         return {"max_features": min(2 * opts.max_features, 32000)}
     if "residuals" in failed:
         return {"threshold_px": 2.0 * opts.threshold_px}
