@@ -207,3 +207,21 @@ def test_retry_switches_a_failed_classical_scannet_pair_to_the_learned_matcher(e
     assert result.matches.matcher == "lighterglue" and result.inputs["options"]["features"] == "xfeat"
     assert result.verdict == "reliable"
     assert pose_error_deg(result.pose.R, result.pose.t, pair.R, pair.t) < 10.0
+
+
+def test_cli_batch_with_xfeat_detects_each_image_once_and_matches_with_lighterglue(
+    extra, motorcycle, tmp_path
+):
+    cv2.imwrite(str(tmp_path / "l.png"), motorcycle.left)
+    cv2.imwrite(str(tmp_path / "r.png"), motorcycle.right)
+    (tmp_path / "pairs.txt").write_text("l.png r.png\nr.png l.png\n")
+    args = ["batch", tmp_path / "pairs.txt", "--images", tmp_path, "-o", tmp_path / "out.jsonl"]
+    args += ["--workers", "1"]
+    args += ["--features", "xfeat", "--max-features", "400", "--max-image-side", "320"]
+    proc = subprocess.run([EPIPOLAR, *map(str, args)], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert "detected 2" in " ".join(proc.stdout.split())
+    rows = [json.loads(line) for line in (tmp_path / "out.jsonl").read_text().splitlines()]
+    assert [r["status"] for r in rows] == ["ok", "ok"]
+    assert {(r["matches"]["detector"], r["matches"]["matcher"]) for r in rows} == {("xfeat", "lighterglue")}
+    assert rows[0]["matches"]["num_matches"] > 100
