@@ -573,3 +573,24 @@ def test_a_fisheye_camera_is_not_flagged_for_its_wide_field_of_view(general):
         intrinsics_metrics(Inputs(matches, {}, None, fisheye, fisheye, SIZE, SIZE))["field_of_view_deg"]
         is None
     )
+
+
+def test_a_noise_tail_of_the_one_motion_is_not_a_second_motion():
+    """Keypoints noisier than the threshold assumes (here a quarter of them 1.3-2 px off, all in the
+    right half) let a copy of the primary F collect them; that copy also explains most primary inliers."""
+    from epipolar.synthetic import make_scene
+
+    s = make_scene(seed=1, n_points=500, noise_px=0.3)
+    rng = np.random.default_rng(1)
+    pts2 = s.pts2.copy()
+    tail = (s.pts1[:, 0] > np.median(s.pts1[:, 0])) & (rng.random(len(pts2)) < 0.5)
+    angle, radius = rng.uniform(0, 2 * np.pi, tail.sum()), rng.uniform(1.3, 2.0, tail.sum())
+    pts2[tail] += np.stack([np.cos(angle), np.sin(angle)], 1) * radius[:, None]
+    image = np.zeros((768, 1024), np.uint8)
+    d = analyze(image, image, s.K1, s.K2, matches=(s.pts1, pts2)).diagnosis
+    reason = d.reason("second_motion")
+    assert reason.value >= 3.0 and d.metrics["second_model_overlap"] >= 0.5
+    assert reason.passed is True and "noise tail" in reason.message
+    # Without the overlap bound the same numbers read as a moving object.
+    flagged = analyze(image, image, s.K1, s.K2, matches=(s.pts1, pts2), max_second_model_overlap=1.0)
+    assert flagged.diagnosis.reason("second_motion").passed is False

@@ -200,12 +200,16 @@ def test_retry_switches_a_failed_classical_scannet_pair_to_the_learned_matcher(e
 
     pair = scannet_pairs(shared_data / "pose" / "superglue_scannet_sample")[0]
     result = epipolar.analyze(pair.image1, pair.image2, pair.camera1, pair.camera2, retry=True)
-    first, second = result.diagnosis.attempts
-    assert first["changes"] == {} and first["verdict"] != "reliable"
-    assert second["changes"] == {"features": "xfeat", "max_features": 4096, "max_image_side": 1024}
-    # The learned attempt wins here, and the result says which matcher produced it.
+    # The classical attempts (the first and its escalation), then the learned one (and its own).
+    attempts = result.diagnosis.attempts
+    classical = [a for a in attempts if a["changes"].get("features") != "xfeat"]
+    learned = [a for a in attempts if a["changes"].get("features") == "xfeat"]
+    assert classical and all(a["verdict"] == "unreliable" for a in classical)
+    assert learned[0]["changes"] == {"features": "xfeat", "max_features": 4096, "max_image_side": 1024}
+    # The learned attempt wins here, and the result says which matcher produced it. Its pose is
+    # 5.4 deg off and a second motion is suspected: weak, which is what it says.
     assert result.matches.matcher == "lighterglue" and result.inputs["options"]["features"] == "xfeat"
-    assert result.verdict == "reliable"
+    assert result.verdict == "weak"
     assert pose_error_deg(result.pose.R, result.pose.t, pair.R, pair.t) < 10.0
 
 

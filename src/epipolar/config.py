@@ -141,6 +141,11 @@ class DiagnosisOptions:
     second_model: bool = True
     second_model_band: float = 2.0
     second_model_significance: float = 3.0
+    #: ... unless the second F also explains this share of the primary's inliers (within its band): then
+    #: it is a copy of the primary fitted to the primary's own noise tail (heavier than the threshold
+    #: assumes, e.g. keypoints on whole pixels), not another motion. Another rigid motion explains a
+    #: primary inlier only by chance; a majority is no chance.
+    max_second_model_overlap: float = ranged(0.5, 0.0, 1.0, what=SHARE)
     # --- prior ---
     #: Angle (deg) between the pose and an expected one above which they disagree.
     max_prior_error_deg: float = 5.0

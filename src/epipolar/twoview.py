@@ -209,8 +209,10 @@ def _retry(
         **change,
     )
     # Each side keeps the attempts of its own escalation, if it escalated.
+    # An escalated second attempt records its working sides: keep the retry's change in each.
+    retried = tuple({**a, "changes": {**change, **a["changes"]}} for a in second.diagnosis.attempts)
     attempts = (result.diagnosis.attempts or (result.diagnosis.summary(changes={}),)) + (
-        second.diagnosis.attempts or (second.diagnosis.summary(changes=change),)
+        retried or (second.diagnosis.summary(changes=change),)
     )
     chosen = second if better(result.diagnosis, second.diagnosis) else result
     return replace(chosen, diagnosis=replace(chosen.diagnosis, attempts=attempts))

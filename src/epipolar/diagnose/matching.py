@@ -7,6 +7,7 @@ import numpy as np
 from epipolar.config import DiagnosisOptions
 from epipolar.diagnose.metrics import Inputs
 from epipolar.diagnose.motions import SecondMotion, find_second_motion
+from epipolar.geometry import sampson_distance
 from epipolar.results import Reason
 
 
@@ -14,7 +15,7 @@ def second_motion_metrics(
     inp: Inputs, distinct: np.ndarray, opts: DiagnosisOptions
 ) -> tuple[dict, SecondMotion | None]:
     """The second-motion search (``diagnose.motions``) beside F, and its numbers."""
-    keys = ("inliers", "chance", "significance", "coherence", "ambiguity")
+    keys = ("inliers", "chance", "significance", "coherence", "ambiguity", "overlap")
     out: dict = {f"second_model_{k}": None for k in keys}
     primary = inp.primary if inp.calibrated else inp.models.get("F")
     if primary is None or not primary.ok:
@@ -45,6 +46,12 @@ def second_motion_metrics(
     out["second_model_significance"] = float(found.significance) if measured else None
     out["second_model_coherence"] = found.coherence if found.F is not None else None
     if found.F is not None:
+        # Share of the primary's inliers the second F explains too (within its band): about the
+        # chance share for another motion, nearly all for a copy of the primary fitted to its noise tail.
+        own = primary.inliers & distinct & ~found.inliers
+        if own.any():
+            r2 = sampson_distance(found.F, pts1[own], pts2[own])
+            out["second_model_overlap"] = float(np.mean(r2 <= found.band_px))
         ratios = np.asarray(inp.matches.ratios)
         first = primary.inliers & distinct & ~found.inliers
         out["second_model_ambiguity"] = rank_shift(ratios[found.inliers], ratios[first])
@@ -112,6 +119,18 @@ def second_motion(m: dict, opts: DiagnosisOptions, planar: bool = False) -> Reas
         f"A second F explains {n2} matches the primary does not; shuffled matches give {chance:.0f} "
         f"({z:+.1f} standard deviations; a second motion needs {bound:g} and {opts.min_inliers} matches)"
     )
+    overlap = m.get("second_model_overlap")
+    if (
+        z >= bound
+        and n2 >= opts.min_inliers
+        and overlap is not None
+        and overlap >= opts.max_second_model_overlap
+    ):
+        text += (
+            f", but it also explains {overlap:.0%} of the primary inliers: the primary's own noise tail, "
+            "not another motion."
+        )
+        return Reason("second_motion", z, bound, True, text, severity="warn")
     ambiguity = m.get("second_model_ambiguity")
     if z >= bound and n2 >= opts.min_inliers and ambiguity is not None and ambiguity >= bound:
         text += (

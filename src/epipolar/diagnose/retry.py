@@ -27,8 +27,8 @@ _RANK = {"reliable": 0, "weak": 1, "unreliable": 2}
 def retry_overrides(diagnosis: Diagnosis, opts: AnalyzeOptions, matches_given: bool) -> dict[str, Any] | None:
     """Option overrides for a second attempt, or None when a retry cannot help.
 
-    - matching failed on textured images: the learned matcher when the extra is installed, else a
-      larger working side, or a looser mutual matcher;
+    - matching failed on textured images: a larger working side, or a looser mutual matcher (the
+      classical change the options lack; the learned matcher when there is none left);
     - too little evidence (matches, inliers, model, coverage, pose uncertainty) with ORB: SIFT;
     - too little evidence with SIFT / AKAZE, or inliers past the viewpoint change a descriptor
       survives: the learned matcher (the ``learned`` preset) when the extra is installed;
@@ -41,7 +41,7 @@ def retry_overrides(diagnosis: Diagnosis, opts: AnalyzeOptions, matches_given: b
     failed = {r.check for r in diagnosis.failed if r.severity != "info"}
     learned = _learned_matcher(opts) if not matches_given else None
     if diagnosis.configuration == "matching_failed" and not matches_given:
-        return learned or _rematch(opts) or None
+        return _rematch(opts) or learned or None
     if not failed or failed & _SCENE or diagnosis.configuration in _NO_RETRY:
         return None
     # More and better-spread inliers also shrink the pose uncertainty.
