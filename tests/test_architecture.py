@@ -17,10 +17,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "epipolar"
 MAX_BODY_LINES = 60
 
 #: Functions still longer than MAX_BODY_LINES, "module path:function" (to be split by their owners).
-ALLOWED = {
-    "batch/runner.py:_run_dask",
-    "diagnose/__init__.py:diagnose",
-}
+ALLOWED: set[str] = set()
 
 
 def body_lines(node: ast.FunctionDef | ast.AsyncFunctionDef) -> int:

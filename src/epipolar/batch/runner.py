@@ -308,82 +308,99 @@ def _given(client: Any) -> Iterator[Any]:
     yield client
 
 
+class _DaskFeed:
+    """The driver's side of a pipelined Dask run: the detections back so far, the admitted pairs
+    waiting for them, and the pair tasks sent out in chunks."""
+
+    def __init__(self, client: Any, job: _Job, pairs: int, workers: int) -> None:
+        from distributed import as_completed
+
+        self.client, self.job, self.workers = client, job, workers
+        self.token = uuid.uuid4().hex[:12]
+        self.numbers = itertools.count()  # task keys must never repeat within a client
+        self.detected: dict[str, dict[str, Any]] = {}  # image name -> detection result
+        self.waiting: dict[str, list[Pair]] = {}  # image name -> admitted pairs waiting for it
+        self.task_of: dict[str, tuple[str, Any]] = {}  # future key -> ("detect", name) or ("pair", Pair)
+        self.running = as_completed()
+        # Pairs whose features are back go out in chunks of a few (``pairs_task``): one task per
+        # ~50 ms pair cost the driver as much CPU as the workers saved. A partial chunk goes out
+        # whenever a worker would otherwise idle, so chunking never delays the start.
+        self.chunk = job.chunk_size(pairs, workers)
+        self.buffered: list[Pair] = []
+        self.chunks_running = 0
+
+    def submit(self, kind: str, item: Any, function, *args) -> None:
+        future = self.client.submit(function, *args, key=f"epipolar-{kind}-{self.token}-{next(self.numbers)}")
+        self.task_of[future.key] = (kind, item)
+        self.running.add(future)
+
+    def flush(self) -> None:
+        while self.buffered and (len(self.buffered) >= self.chunk or self.chunks_running < self.workers):
+            group = self.buffered[: self.chunk]
+            del self.buffered[: self.chunk]
+            arguments = [self.job.pair_args(p, self.detected[p.name1], self.detected[p.name2]) for p in group]
+            self.submit("pairs", group, pairs_task, arguments)
+            self.chunks_running += 1
+
+    def ready(self, pair: Pair) -> None:
+        if pair.name1 in self.detected and pair.name2 in self.detected:
+            self.buffered.append(pair)
+            self.flush()
+
+    def admit(self, pair: Pair) -> None:
+        for name in dict.fromkeys((pair.name1, pair.name2)):
+            if name not in self.detected:
+                if name not in self.waiting:
+                    self.waiting[name] = []
+                    self.submit("detect", name, detect_task, *self.job.detect_args(name))
+                self.waiting[name].append(pair)
+        self.ready(pair)
+
+    def detection_back(self, name: str, future: Any) -> dict[str, Any]:
+        self.detected[name] = _detection(name, future)
+        future.release()
+        return self.detected[name]
+
+    def release_waiting(self, name: str) -> None:
+        for pair in self.waiting.pop(name):
+            self.ready(pair)
+
+    def pairs_back(self, group: list[Pair], future: Any) -> list:
+        self.chunks_running -= 1
+        try:
+            results = future.result()
+        except Exception as exc:  # a worker died (KilledWorker) or the task could not run
+            results = [(error_row(p.name1, p.name2, error_record(exc)), None) for p in group]
+        future.release()
+        return results
+
+
 def _run_dask(job: _Job, todo: list[Pair], workers, scheduler, stats: BatchStats, given) -> Iterator[_Event]:
     """Pipelined: a pair is admitted (at most ``window`` at a time), its images' detections are
     submitted if new, and the pair task is submitted once both are back in the driver, with their
     small results as plain arguments. Pair tasks then have no task dependencies, so the scheduler
     places each on whichever worker is free instead of next to the detection results, and no
     worker waits on a transfer from another."""
-    from distributed import as_completed
-
     with dask_client(workers, scheduler) if given is None else _given(given) as client:
         started, cpu_started = time.perf_counter(), time.process_time()
         workers_known = max(1, len(client.scheduler_info(n_workers=-1)["workers"]))
         window = job.window(workers_known)
-        token = uuid.uuid4().hex[:12]
-        numbers = itertools.count()  # task keys must never repeat within a client
-        detected: dict[str, dict[str, Any]] = {}  # image name -> detection result
-        waiting: dict[str, list[Pair]] = {}  # image name -> admitted pairs waiting for it
-        task_of: dict[str, tuple[str, Any]] = {}  # future key -> ("detect", name) or ("pair", Pair)
-        running = as_completed()
-
-        def submit(kind: str, item: Any, function, *args) -> None:
-            future = client.submit(function, *args, key=f"epipolar-{kind}-{token}-{next(numbers)}")
-            task_of[future.key] = (kind, item)
-            running.add(future)
-
-        # Pairs whose features are back go out in chunks of a few (``pairs_task``): one task per
-        # ~50 ms pair cost the driver as much CPU as the workers saved. A partial chunk goes out
-        # whenever a worker would otherwise idle, so chunking never delays the start.
-        chunk = job.chunk_size(len(todo), workers_known)
-        buffered: list[Pair] = []
-        chunks_running = [0]
-
-        def flush() -> None:
-            while buffered and (len(buffered) >= chunk or chunks_running[0] < workers_known):
-                group = buffered[:chunk]
-                del buffered[:chunk]
-                arguments = [job.pair_args(p, detected[p.name1], detected[p.name2]) for p in group]
-                submit("pairs", group, pairs_task, arguments)
-                chunks_running[0] += 1
-
-        def ready(pair: Pair) -> None:
-            if pair.name1 in detected and pair.name2 in detected:
-                buffered.append(pair)
-                flush()
-
-        def admit(pair: Pair) -> None:
-            for name in dict.fromkeys((pair.name1, pair.name2)):
-                if name not in detected:
-                    if name not in waiting:
-                        waiting[name] = []
-                        submit("detect", name, detect_task, *job.detect_args(name))
-                    waiting[name].append(pair)
-            ready(pair)
-
+        feed = _DaskFeed(client, job, len(todo), workers_known)
         queue = iter(todo)
         for pair in itertools.islice(queue, window):
-            admit(pair)
-        for future in running:
-            kind, item = task_of.pop(future.key)
+            feed.admit(pair)
+        for future in feed.running:
+            kind, item = feed.task_of.pop(future.key)
             if kind == "detect":
-                detected[item] = _detection(item, future)
-                future.release()
-                yield None, None, [detected[item]]
-                for pair in waiting.pop(item):
-                    ready(pair)
+                yield None, None, [feed.detection_back(item, future)]
+                feed.release_waiting(item)
                 continue
-            chunks_running[0] -= 1
-            try:
-                results = future.result()
-            except Exception as exc:  # a worker died (KilledWorker) or the task could not run
-                results = [(error_row(p.name1, p.name2, error_record(exc)), None) for p in item]
-            future.release()
+            results = feed.pairs_back(item, future)
             for _ in item:
                 following = next(queue, None)
                 if following is not None:
-                    admit(following)
-            flush()
+                    feed.admit(following)
+            feed.flush()
             stats.seconds = time.perf_counter() - started
             stats.driver_cpu_seconds = time.process_time() - cpu_started
             for row, worker in results:

@@ -80,40 +80,7 @@ def diagnose(
         metrics.update(found)
     threshold = primary.threshold_px if primary is not None else None
 
-    reasons: list[Reason] = []
-    if opts.extra_checks:
-        reasons.append(calibration.units(metrics, threshold, opts))
-        reasons.append(calibration.intrinsics(metrics, calibrated, opts))
-    reasons.append(evidence.enough_matches(metrics, opts))
-    if primary is not None and reasons[-1].passed:
-        reasons.append(evidence.model_found(primary))
-    if all(r.passed is not False for r in reasons if r.check != "intrinsics") and primary is not None:
-        reasons += [evidence.motion(metrics, opts)]
-        if opts.extra_checks and reasons[-1].passed:
-            reasons.append(evidence.small_motion(metrics, opts))
-            if reasons[-1].passed:
-                reasons.append(evidence.watermark(metrics, opts))
-        reasons += [
-            evidence.enough_inliers(metrics, opts),
-            evidence.inlier_ratio(metrics, opts),
-            fit.residuals(metrics, threshold, opts),
-        ]
-        h = scene.homography(metrics, calibrated, opts)
-        reasons.append(h)
-        if opts.extra_checks:
-            reasons += [fit.coverage(metrics, opts), scene.rotation_only(metrics, opts)]
-        reasons += [scene.cheirality(metrics, calibrated, opts), scene.parallax(metrics, calibrated, opts)]
-        if opts.extra_checks:
-            reasons += [
-                scene.viewpoint(metrics, calibrated, opts),
-                scene.pose_uncertainty(metrics, calibrated, opts),
-                calibration.e_vs_f(metrics, calibrated, h.passed is False, opts),
-                calibration.focal(metrics, calibrated, h.passed is False, opts),
-                calibration.distortion(metrics, opts),
-                matching.repeated_texture(metrics, opts),
-                matching.second_motion(metrics, opts, planar=h.passed is False),
-                matching.prior(metrics, expected_pose is not None, opts),
-            ]
+    reasons = _reasons(metrics, primary, threshold, calibrated, expected_pose is not None, opts)
     gates = ("enough_matches", "enough_inliers", "inlier_ratio")
     if any(r.check in gates and r.passed is False and r.severity == "fail" for r in reasons):
         reasons.append(evidence.matching(metrics, opts))
@@ -128,6 +95,60 @@ def diagnose(
         second_model=None if second is None or not flagged else second.F,
         second_inliers=None if second is None or not flagged else second.inliers,
     )
+
+
+def _reasons(
+    metrics: dict,
+    primary: ModelFit | None,
+    threshold,
+    calibrated: bool,
+    has_prior: bool,
+    opts: DiagnosisOptions,
+) -> list[Reason]:
+    """The checks in the order they are reported; the model checks only once matching has not failed."""
+    reasons: list[Reason] = []
+    if opts.extra_checks:
+        reasons.append(calibration.units(metrics, threshold, opts))
+        reasons.append(calibration.intrinsics(metrics, calibrated, opts))
+    reasons.append(evidence.enough_matches(metrics, opts))
+    if primary is not None and reasons[-1].passed:
+        reasons.append(evidence.model_found(primary))
+    if all(r.passed is not False for r in reasons if r.check != "intrinsics") and primary is not None:
+        reasons += _model_reasons(metrics, threshold, calibrated, has_prior, opts)
+    return reasons
+
+
+def _model_reasons(
+    metrics: dict, threshold, calibrated: bool, has_prior: bool, opts: DiagnosisOptions
+) -> list[Reason]:
+    """The checks of the primary model: motion, inliers, residuals, scene, calibration, second motion."""
+    reasons = [evidence.motion(metrics, opts)]
+    if opts.extra_checks and reasons[-1].passed:
+        reasons.append(evidence.small_motion(metrics, opts))
+        if reasons[-1].passed:
+            reasons.append(evidence.watermark(metrics, opts))
+    reasons += [
+        evidence.enough_inliers(metrics, opts),
+        evidence.inlier_ratio(metrics, opts),
+        fit.residuals(metrics, threshold, opts),
+    ]
+    h = scene.homography(metrics, calibrated, opts)
+    reasons.append(h)
+    if opts.extra_checks:
+        reasons += [fit.coverage(metrics, opts), scene.rotation_only(metrics, opts)]
+    reasons += [scene.cheirality(metrics, calibrated, opts), scene.parallax(metrics, calibrated, opts)]
+    if opts.extra_checks:
+        reasons += [
+            scene.viewpoint(metrics, calibrated, opts),
+            scene.pose_uncertainty(metrics, calibrated, opts),
+            calibration.e_vs_f(metrics, calibrated, h.passed is False, opts),
+            calibration.focal(metrics, calibrated, h.passed is False, opts),
+            calibration.distortion(metrics, opts),
+            matching.repeated_texture(metrics, opts),
+            matching.second_motion(metrics, opts, planar=h.passed is False),
+            matching.prior(metrics, has_prior, opts),
+        ]
+    return reasons
 
 
 def _check_prior(prior) -> tuple[np.ndarray, np.ndarray]:

@@ -23,9 +23,8 @@ def residuals(m: dict, threshold: float | None, opts: DiagnosisOptions) -> Reaso
         f"Inlier Sampson distances: median {median:.2f} px, 90th percentile {p90:.2f} px "
         f"({share:.0%} / {share90:.0%} of the {threshold:g} px threshold)."
     )
-    if not ok:
-        text += " They pile up at the threshold: it is too tight for this noise, or the model does not fit."
-    return Reason("residuals", share, opts.max_median_residual_share, ok, text, severity="warn")
+    problem = "They pile up at the threshold: it is too tight for this noise, or the model does not fit."
+    return _warning("residuals", share, opts.max_median_residual_share, ok, text, problem)
 
 
 def coverage(m: dict, opts: DiagnosisOptions) -> Reason:
@@ -42,6 +41,10 @@ def coverage(m: dict, opts: DiagnosisOptions) -> Reason:
         f"Inliers cover {grid:.0%} of a {opts.coverage_grid}x{opts.coverage_grid} grid and a convex hull of "
         f"{hull:.0%} of the image (worse image)."
     )
-    if not ok:
-        text += " They are clustered in a small region, so the geometry is extrapolated everywhere else."
-    return Reason("coverage", hull, opts.min_hull_area_share, ok, text, severity="warn")
+    problem = "They are clustered in a small region, so the geometry is extrapolated everywhere else."
+    return _warning("coverage", hull, opts.min_hull_area_share, ok, text, problem)
+
+
+def _warning(check: str, value: float, limit: float, ok: bool, text: str, problem: str) -> Reason:
+    """A "warn" Reason; when it fails, ``problem`` follows ``text`` to say what it means."""
+    return Reason(check, value, limit, ok, text if ok else f"{text} {problem}", severity="warn")

@@ -28,8 +28,22 @@ from epipolar.results import ModelFit, Pose, jsonify
 from epipolar.validation import check_integer, check_point_pair, check_positive
 
 
+class _FitCounts:
+    """``num_inliers`` and ``inlier_ratio`` of an estimate, read from its ``fit``."""
+
+    fit: ModelFit
+
+    @property
+    def num_inliers(self) -> int:
+        return self.fit.num_inliers
+
+    @property
+    def inlier_ratio(self) -> float:
+        return self.fit.inlier_ratio
+
+
 @dataclass(frozen=True, eq=False)
-class PoseEstimate:
+class PoseEstimate(_FitCounts):
     """Relative pose ``cam2_from_cam1`` (``X2 = R X1 + t``) estimated from correspondences.
 
     Attributes:
@@ -55,14 +69,6 @@ class PoseEstimate:
     def E(self) -> np.ndarray | None:
         return self.fit.matrix
 
-    @property
-    def num_inliers(self) -> int:
-        return self.fit.num_inliers
-
-    @property
-    def inlier_ratio(self) -> float:
-        return self.fit.inlier_ratio
-
     def to_dict(self, include_matrices: bool = False) -> dict[str, Any]:
         out: dict[str, Any] = {
             "ok": self.ok,
@@ -78,7 +84,7 @@ class PoseEstimate:
 
 
 @dataclass(frozen=True, eq=False)
-class FundamentalEstimate:
+class FundamentalEstimate(_FitCounts):
     """A fundamental matrix ``x2^T F x1 = 0`` estimated from pixel correspondences.
 
     Attributes:
@@ -94,14 +100,6 @@ class FundamentalEstimate:
     ok: bool
     message: str
     warnings: tuple[str, ...] = ()
-
-    @property
-    def num_inliers(self) -> int:
-        return self.fit.num_inliers
-
-    @property
-    def inlier_ratio(self) -> float:
-        return self.fit.inlier_ratio
 
     def to_dict(self, include_matrices: bool = False) -> dict[str, Any]:
         return jsonify(

@@ -110,18 +110,12 @@ def fit_fundamental(
         ModelFit of kind "F" with ``x2^T F x1 = 0``; ``ok`` False (and a message) when the points
         admit no model (``degeneracy``) or the backend found nothing.
     """
-    pts1, pts2 = check_point_pair(pts1, pts2, min_count=MIN_POINTS["F"])
-    threshold = check_positive(threshold, "threshold")
-    engine = get_backend(backend)
-    problem = degeneracy(pts1, pts2)
-    if problem:
-        return failed_fit("F", len(pts1), threshold, engine.name, problem)
+    pts1, pts2, threshold, engine, failed = _checked("F", pts1, pts2, threshold, backend)
+    if failed is not None:
+        return failed
     start = time.perf_counter()
     settings = settings or RansacSettings()
-
-    def polish(F, R, t, inliers):
-        refined = refine.refine_fundamental(F, pts1[inliers], pts2[inliers])
-        return None if refined is None else (refined, None, None)
+    polish = _polish_on_inliers(refine.refine_fundamental, pts1, pts2)
 
     best = None
     # F_RUNS independent runs (seeds settings.seed, +1, ...), the lowest MSAC cost kept.
@@ -172,12 +166,9 @@ def fit_essential(
         ModelFit of kind "E" with ``x2n^T E x1n = 0`` on normalized coordinates; R, t filled when
         the backend returned the pose (PoseLib).
     """
-    pts1, pts2 = check_point_pair(pts1, pts2, min_count=MIN_POINTS["E"])
-    threshold = check_positive(threshold, "threshold")
-    engine = get_backend(backend)
-    problem = degeneracy(pts1, pts2)
-    if problem:
-        return failed_fit("E", len(pts1), threshold, engine.name, problem)
+    pts1, pts2, threshold, engine, failed = _checked("E", pts1, pts2, threshold, backend)
+    if failed is not None:
+        return failed
     start = time.perf_counter()
     K1, K2 = _skew_free(camera1), _skew_free(camera2)
     und1 = to_homogeneous(camera1.normalize(pts1)) @ K1[:2].T
@@ -221,21 +212,15 @@ def fit_homography(
     Returns:
         ModelFit of kind "H"; residuals are homography Sampson distances in px.
     """
-    pts1, pts2 = check_point_pair(pts1, pts2, min_count=MIN_POINTS["H"])
-    threshold = check_positive(threshold, "threshold")
-    engine = get_backend(backend)
-    problem = degeneracy(pts1, pts2)
-    if problem:
-        return failed_fit("H", len(pts1), threshold, engine.name, problem)
+    pts1, pts2, threshold, engine, failed = _checked("H", pts1, pts2, threshold, backend)
+    if failed is not None:
+        return failed
     start = time.perf_counter()
     # Backends threshold the one-image transfer error, about sqrt(2) times the 4D distance when the
     # noise is shared by both images; give them that much so they keep every point we would accept.
     order, settings = sampling(scores, pts1, pts2, settings)
     raw = engine.homography(pts1[order], pts2[order], threshold * np.sqrt(2.0), settings)
-
-    def polish(H, R, t, inliers):
-        refined = refine.refine_homography(H, pts1[inliers], pts2[inliers])
-        return None if refined is None else (refined, None, None)
+    polish = _polish_on_inliers(refine.refine_homography, pts1, pts2)
 
     return _score(
         raw,
@@ -248,6 +233,31 @@ def fit_homography(
         lambda M: homography_sampson_distance(M, pts1, pts2),
         polish if settings.refine else None,
     )
+
+
+def _checked(kind: str, pts1, pts2, threshold, backend: str | None):
+    """The validated points, threshold and backend of a fit, and its failed ``ModelFit`` when the
+    points admit no model (``degeneracy``), else None.
+
+    Raises:
+        InputError: points, threshold or backend not valid.
+    """
+    pts1, pts2 = check_point_pair(pts1, pts2, min_count=MIN_POINTS[kind])
+    threshold = check_positive(threshold, "threshold")
+    engine = get_backend(backend)
+    problem = degeneracy(pts1, pts2)
+    failed = failed_fit(kind, len(pts1), threshold, engine.name, problem) if problem else None
+    return pts1, pts2, threshold, engine, failed
+
+
+def _polish_on_inliers(refine_model, pts1: np.ndarray, pts2: np.ndarray):
+    """The ``_score`` polish of a pixel-to-pixel model (F, H): ``refine_model`` on the inlier rows."""
+
+    def polish(M, R, t, inliers):
+        refined = refine_model(M, pts1[inliers], pts2[inliers])
+        return None if refined is None else (refined, None, None)
+
+    return polish
 
 
 def sampling(

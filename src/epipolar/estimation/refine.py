@@ -12,20 +12,12 @@ from __future__ import annotations
 import numpy as np
 import poselib
 
+from epipolar.estimation.backends.poselib import pinhole_camera
 from epipolar.geometry import select_pose, skew
 from epipolar.geometry.homogeneous import from_homogeneous, to_homogeneous
 
 #: Fewer inliers than this leave nothing to refine over (the minimal samples of E, F, H).
 _MIN_INLIERS = {"E": 5, "F": 7, "H": 4}
-
-
-def _pinhole(K: np.ndarray) -> dict:
-    return {
-        "model": "PINHOLE",
-        "width": 0,
-        "height": 0,
-        "params": [float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2])],
-    }
 
 
 def refine_pose(
@@ -56,7 +48,7 @@ def refine_pose(
     start = poselib.CameraPose()
     start.R = np.asarray(R, dtype=np.float64)
     start.t = np.asarray(t, dtype=np.float64)
-    pose, _ = poselib.refine_relative_pose(pts1, pts2, start, _pinhole(K1), _pinhole(K2), {})
+    pose, _ = poselib.refine_relative_pose(pts1, pts2, start, pinhole_camera(K1), pinhole_camera(K2), {})
     R, t = np.asarray(pose.R, dtype=np.float64), np.asarray(pose.t, dtype=np.float64)
     norm = np.linalg.norm(t)
     if not (np.all(np.isfinite(R)) and np.isfinite(norm) and norm > 0):

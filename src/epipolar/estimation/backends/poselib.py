@@ -23,8 +23,11 @@ def _ransac_options(threshold_px: float, settings: RansacSettings) -> dict:
     }
 
 
-def _pinhole(K: np.ndarray) -> dict:
-    # PoseLib's PINHOLE has no skew: the caller passes skew-free intrinsics (see estimation/fits.py).
+def pinhole_camera(K: np.ndarray) -> dict:
+    """PoseLib's camera dict for the (3, 3) intrinsics K, image size unset.
+
+    PoseLib's PINHOLE has no skew: the caller passes skew-free intrinsics (see estimation/fits.py).
+    """
     return {
         "model": "PINHOLE",
         "width": 0,
@@ -54,7 +57,7 @@ class PoseLibBackend:
 
     def essential(self, pts1, pts2, K1, K2, threshold_px, settings: RansacSettings) -> RawFit:
         pose, info = poselib.estimate_relative_pose(
-            pts1, pts2, _pinhole(K1), _pinhole(K2), _ransac_options(threshold_px, settings), {}
+            pts1, pts2, pinhole_camera(K1), pinhole_camera(K2), _ransac_options(threshold_px, settings), {}
         )
         R = np.asarray(pose.R, dtype=np.float64)
         t = np.asarray(pose.t, dtype=np.float64)
