@@ -54,7 +54,7 @@ class ResultsLog:
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
-            raise atomic.output_error("--output", self.path.parent, exc) from None
+            raise atomic.output_error("output", self.path.parent, exc) from None
         self._handle = self._open_locked(blocking=False)
         self._recover()
         return self
@@ -68,12 +68,12 @@ class ResultsLog:
         try:
             handle = open(self.path, "a+b")  # noqa: SIM115 (kept open for the whole run)
         except OSError as exc:
-            raise InputError(f"--output: cannot write {self.path}: {exc.strerror or exc}") from None
+            raise InputError(f"output: cannot write {self.path}: {exc.strerror or exc}") from None
         try:
             fcntl.flock(handle.fileno(), fcntl.LOCK_EX | (0 if blocking else fcntl.LOCK_NB))
         except BlockingIOError:
             handle.close()
-            raise InputError(f"--output: {self.path} is being written by another batch run") from None
+            raise InputError(f"output: {self.path} is being written by another batch run") from None
         return handle
 
     def _recover(self) -> None:
@@ -141,7 +141,7 @@ class ResultsLog:
             with contextlib.suppress(OSError):  # cut the partial row; else the next open cuts it
                 os.ftruncate(fd, end)
             raise OutputError(
-                f"--output: cannot write {self.path}: {atomic.reason(exc)}; {len(self.status)} rows "
+                f"output: cannot write {self.path}: {atomic.reason(exc)}; {len(self.status)} rows "
                 "saved, rerun the same command to resume"
             ) from None
         self.status[key] = row.get("status", "ok")
@@ -153,7 +153,7 @@ def _key_status_settings(line: bytes, path: Path, number: int) -> tuple[str, str
         return row["pair"], row.get("status", "ok"), row.get("settings")
     except (ValueError, KeyError, TypeError, AttributeError):
         raise InputError(
-            f"--output: {path}:{number} is not a results row; move the file away or pass another --output"
+            f"output: {path}:{number} is not a results row; move the file away or pass another `output`"
         ) from None
 
 

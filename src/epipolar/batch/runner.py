@@ -138,7 +138,7 @@ def run_batch(
     if executor not in EXECUTORS:
         raise InputError(f"executor: expected one of {', '.join(EXECUTORS)}, got {executor!r}")
     if workers is not None and workers < 1:
-        raise InputError(f"--workers: expected an integer >= 1, got {workers}")
+        raise InputError(f"workers: expected an integer >= 1, got {workers}")
     if scheduler is not None and executor != "dask":
         raise InputError("scheduler: only the dask executor connects to a scheduler")
     if scheduler is not None:
@@ -299,7 +299,7 @@ def _refuse_other_settings(log: ResultsLog, pairs: list[Pair], fingerprint: str,
         more = f" and {len(stale) - 1} more" if len(stale) > 1 else ""
         raise InputError(
             f"results file {path} already holds rows made with other options or cameras (pair {stale[0]!r}"
-            f"{more}); resuming would mix them: use another --output, or delete it to start over"
+            f"{more}); resuming would mix them: use another `output`, or delete it to start over"
         )
 
 
