@@ -53,6 +53,21 @@ def sigint_ignored() -> Iterator[None]:
 
 
 @contextmanager
+def dask_logs_silenced() -> Iterator[None]:
+    """No Dask / Tornado / asyncio log lines for the block: tearing a cluster down mid-task after
+    Ctrl-C makes them log cancelled callbacks and closed streams, which are no news to the user."""
+    loggers = [logging.getLogger(name) for name in ("distributed", "tornado", "asyncio")]
+    levels = [logger.level for logger in loggers]
+    for logger in loggers:
+        logger.setLevel(logging.CRITICAL + 1)
+    try:
+        yield
+    finally:
+        for logger, level in zip(loggers, levels, strict=True):
+            logger.setLevel(level)
+
+
+@contextmanager
 def single_thread_env() -> Iterator[None]:
     """Workers started inside inherit one-thread BLAS / OpenMP settings (unless the user set them)."""
     saved = {name: os.environ.get(name) for name in SINGLE_THREAD_ENV}
@@ -118,5 +133,15 @@ def dask_client(workers: int | None = None, scheduler: str | None = None, dashbo
                 local_directory=scratch,
                 silence_logs=logging.ERROR,
             )
-        with cluster, Client(cluster) as client:
-            yield client
+        silenced = None
+        try:
+            with cluster, Client(cluster) as client:
+                try:
+                    yield client
+                except KeyboardInterrupt:
+                    silenced = dask_logs_silenced()  # for the teardown that follows
+                    silenced.__enter__()
+                    raise
+        finally:
+            if silenced is not None:
+                silenced.__exit__(None, None, None)

@@ -28,6 +28,7 @@ from epipolar.batch.cameras import CameraSet
 from epipolar.batch.cluster import (  # noqa: F401 (dask_client, default_workers: public here too)
     check_scheduler_address,
     dask_client,
+    dask_logs_silenced,
     default_workers,
     sigint_ignored,
     single_thread_env,
@@ -181,7 +182,7 @@ def run_batch(
             _record(events, log, stats, fingerprint, on_row)
         except KeyboardInterrupt:
             # A second Ctrl-C while the workers shut down would tear the cleanup apart with tracebacks.
-            with sigint_ignored():
+            with sigint_ignored(), dask_logs_silenced():
                 events.close()
             raise BatchInterrupted(log.count_rows(), log.path) from None
         finally:
