@@ -595,3 +595,28 @@ def test_a_malformed_scheduler_address_is_refused_before_anything_is_written(tmp
                   "--scheduler", address)  # fmt: skip
     assert result.exit_code == 2 and "--scheduler" in result.output
     assert not (tmp_path / "rows.jsonl").exists()
+
+
+def test_camera_map_refuses_a_stereo_file_without_a_camera_name_and_takes_inline_fisheye(tmp_path):
+    from epipolar.batch.cameras import load_camera_map
+    from epipolar.camera import Camera
+    from epipolar.io.calibration import save_camera
+    from epipolar.stereo.rig import StereoRig, save_rig
+
+    K = np.array([[500.0, 0, 320], [0, 500, 240], [0, 0, 1]])
+    left = Camera(K, image_size=(640, 480), name="left")
+    right = Camera(K * [[1.01], [1.01], [1]], image_size=(640, 480), name="right")
+    rig = StereoRig(left, right, np.eye(3), np.array([-0.1, 0.0, 0.0]))
+    save_rig(rig, tmp_path / "rig.yaml")
+    save_camera(left, tmp_path / "mono.yaml")
+    (tmp_path / "map.yaml").write_text("a.png: rig.yaml\n")
+    with pytest.raises(InputError, match=r"'a.png': rig.yaml holds 2 cameras .*name one, e.g. rig.yaml#"):
+        load_camera_map(tmp_path / "map.yaml")
+    (tmp_path / "map.yaml").write_text(
+        "a.png: rig.yaml#right\nb.png: mono.yaml\n"
+        "c.png: {fx: 300, fy: 300, cx: 320, cy: 240, dist: [0.1, 0.01, 0, 0], model: fisheye}\n"
+    )
+    cameras = load_camera_map(tmp_path / "map.yaml")
+    assert np.allclose(cameras.camera_of("a.png").K, right.K)
+    assert np.allclose(cameras.camera_of("b.png").K, K)
+    assert cameras.camera_of("c.png").model == "fisheye"

@@ -1,9 +1,11 @@
 """Which camera took which image of a batch: one camera for all, or a map file naming each image's.
 
 A map file is JSON or YAML: a mapping from image name (as in the pair list) to either a calibration
-file (path relative to the map file; any format ``epipolar.io.calibration.load_camera`` reads) or
-inline intrinsics ``{fx, fy, cx, cy[, dist, width, height]}``. The key ``"*"`` is the camera of every
-image not listed. Without any camera the batch is uncalibrated (F and H only).
+file (path relative to the map file; any format ``epipolar.io.calibration.load_camera`` reads;
+``file#name`` picks one camera of a multi-camera file, which is refused without it) or inline
+intrinsics ``{fx, fy, cx, cy[, dist, width, height, model]}`` (``model``: ``pinhole`` or
+``fisheye``). The key ``"*"`` is the camera of every image not listed. Without any camera the batch
+is uncalibrated (F and H only).
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from epipolar.camera import Camera
 from epipolar.errors import CalibrationError, InputError
 from epipolar.io.text import read_text
 
-_INLINE = {"fx", "fy", "cx", "cy", "dist", "width", "height"}
+_INLINE = {"fx", "fy", "cx", "cy", "dist", "width", "height", "model"}
 
 
 @dataclass(frozen=True)
@@ -47,8 +49,6 @@ class CameraSet:
 
 def load_camera_map(path: str | Path) -> CameraSet:
     """Read a camera map file (see the module docstring)."""
-    from epipolar.io.calibration import load_camera
-
     p = Path(path)
     text = read_text(p, "cameras")
     try:
@@ -63,7 +63,7 @@ def load_camera_map(path: str | Path) -> CameraSet:
         if isinstance(value, str):
             file = (p.parent / value).resolve()
             if file not in loaded:
-                loaded[file] = load_camera(file)
+                loaded[file] = _camera_of_file(file, p, str(name))
             cameras[str(name)] = loaded[file]
         elif isinstance(value, Mapping):
             cameras[str(name)] = _inline(value, p, str(name))
@@ -76,15 +76,37 @@ def load_camera_map(path: str | Path) -> CameraSet:
     return CameraSet(default, cameras)
 
 
+def _camera_of_file(file: Path, p: Path, name: str) -> Camera:
+    """The camera a map entry names; a multi-camera file must say which (``file#name``)."""
+    from epipolar.io.calibration import read_calibration, split_selector
+
+    path, which = split_selector(file)
+    calibration = read_calibration(path)
+    if which is None and len(calibration.cameras) > 1:
+        names = ", ".join(calibration.names)
+        raise InputError(
+            f"cameras: {p}: {name!r}: {path.name} holds {len(calibration.cameras)} cameras ({names}); "
+            f"name one, e.g. {path.name}#{calibration.names[0]}"
+        )
+    return calibration.camera(which)
+
+
 def _inline(value: Mapping[str, Any], p: Path, name: str) -> Camera:
     unknown = sorted(set(map(str, value)) - _INLINE)
     missing = sorted({"fx", "fy", "cx", "cy"} - set(map(str, value)))
     if unknown or missing:
         problem = f"unknown key(s) {', '.join(unknown)}" if unknown else f"missing {', '.join(missing)}"
         raise CalibrationError(
-            f"cameras: {p}: {name!r}: {problem}; expected fx, fy, cx, cy[, dist, width, height]"
+            f"cameras: {p}: {name!r}: {problem}; expected fx, fy, cx, cy[, dist, width, height, model]"
         )
     size = (value["width"], value["height"]) if "width" in value and "height" in value else None
     return Camera.from_intrinsics(
-        value["fx"], value["fy"], value["cx"], value["cy"], dist=value.get("dist"), image_size=size, name=name
+        value["fx"],
+        value["fy"],
+        value["cx"],
+        value["cy"],
+        dist=value.get("dist"),
+        image_size=size,
+        name=name,
+        model=str(value.get("model", "pinhole")),
     )
