@@ -19,9 +19,12 @@ def residuals(m: dict, threshold: float | None, opts: DiagnosisOptions) -> Reaso
         return Reason("residuals", None, None, None, "Skipped: no inliers to measure residuals on.", "warn")
     share, share90 = median / threshold, p90 / threshold
     ok = share <= opts.max_median_residual_share and share90 <= opts.max_p90_residual_share
+    scale = m.get("working_scale") or 1.0
+    # Residuals are in input pixels; the threshold was set in pixels of the working copy.
+    unit = "" if scale == 1.0 else f", {threshold * scale:.3g} px of the {scale:.3g}x working copy"
     text = (
         f"Inlier Sampson distances: median {median:.2f} px, 90th percentile {p90:.2f} px "
-        f"({share:.0%} / {share90:.0%} of the {threshold:g} px threshold)."
+        f"({share:.0%} / {share90:.0%} of the {threshold:.3g} px threshold{unit})."
     )
     problem = "They pile up at the threshold: it is too tight for this noise, or the model does not fit."
     return _warning("residuals", share, opts.max_median_residual_share, ok, text, problem)

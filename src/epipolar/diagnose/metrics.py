@@ -73,6 +73,8 @@ def basic_metrics(inp: Inputs, distinct: np.ndarray) -> dict:
         "num_keypoints2": matches.counts.get("keypoints2"),
         "num_matches": num_distinct,
         "num_duplicate_matches": len(matches) - num_distinct,
+        # Working-image pixels per input pixel: thresholds are set in working pixels.
+        "working_scale": float(matches.working_scale),
         "model": None if primary is None else primary.kind,
         "num_inliers": num_inliers,
         "inlier_ratio": num_inliers / num_distinct if num_distinct else 0.0,
