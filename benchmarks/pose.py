@@ -218,7 +218,7 @@ def pycolmap_essential(pts1, pts2, K1, K2):
 
 
 def ours(pts1, pts2, K1, K2, **kwargs):
-    result = epipolar.estimate_pose(pts1, pts2, K1, K2, threshold=THRESHOLD_PX, **kwargs)
+    result = epipolar.estimate_pose(pts1, pts2, K1, K2, threshold_px=THRESHOLD_PX, **kwargs)
     if not result.ok:
         return None
     return result.R, result.t, result.num_inliers, bool(result.warnings)
@@ -487,7 +487,7 @@ def _pycolmap_fundamental(pts1, pts2, threshold):
 
 
 def _ours_fundamental(pts1, pts2, threshold):
-    result = epipolar.estimate_fundamental(pts1, pts2, threshold=threshold)
+    result = epipolar.estimate_fundamental(pts1, pts2, threshold_px=threshold)
     return result.F if result.ok else None
 
 

@@ -417,12 +417,12 @@ def test_essential_matrix_on_fisheye_points_uses_the_fisheye_model():
     X2 = X1 @ R.T + t
     keep = X2[:, 2] > 0.5
     pts1, pts2 = cam.project(X1[keep]), cam.project(X2[keep])
-    right = estimate_pose(pts1, pts2, cam, cam, threshold=1.0)
+    right = estimate_pose(pts1, pts2, cam, cam, threshold_px=1.0)
     assert right.ok
     angle = np.degrees(np.arccos(np.clip((np.trace(right.R @ R.T) - 1) / 2, -1, 1)))
     assert angle < 0.05 and right.t @ (t / np.linalg.norm(t)) > 0.999
     # the same points read as pinhole with these coefficients give a wrong pose (or none)
-    wrong = estimate_pose(pts1, pts2, _fisheye(model="pinhole"), _fisheye(model="pinhole"), threshold=1.0)
+    wrong = estimate_pose(pts1, pts2, _fisheye(model="pinhole"), _fisheye(model="pinhole"), threshold_px=1.0)
     wrong_angle = np.degrees(np.arccos(np.clip((np.trace(wrong.R @ R.T) - 1) / 2, -1, 1))) if wrong.ok else 90
     assert wrong_angle > 1.0 or not wrong.ok or wrong.inliers.mean() < 0.8
 

@@ -51,7 +51,7 @@ def test_translation_sign_and_rotation_direction_are_cam2_from_cam1():
 
 def test_noise_and_outliers_default_backend():
     scene = make_scene(seed=103, n_points=500, noise_px=0.5, outlier_ratio=0.4)
-    result = estimate_pose(scene.pts1, scene.pts2, scene.K1, scene.K2, threshold=1.5)
+    result = estimate_pose(scene.pts1, scene.pts2, scene.K1, scene.K2, threshold_px=1.5)
     assert pose_error_deg(result.R, result.t, scene.R, scene.t) < 0.5
     hits = np.count_nonzero(result.inliers & scene.is_inlier)
     assert hits / np.count_nonzero(scene.is_inlier) > 0.9 and hits / result.num_inliers > 0.97
@@ -71,7 +71,7 @@ def test_two_different_cameras_and_a_camera_object_with_distortion():
     cam = Camera(scene.K1, dist=dist)
     X2 = scene.points3d @ scene.R.T + scene.baseline * scene.t
     pts1, pts2 = cam.project(scene.points3d), Camera(scene.K2, dist=dist).project(X2)
-    undistorted = estimate_pose(pts1, pts2, cam, Camera(scene.K2, dist=dist), threshold=0.5)
+    undistorted = estimate_pose(pts1, pts2, cam, Camera(scene.K2, dist=dist), threshold_px=0.5)
     assert undistorted.inliers.all() and pose_error_deg(undistorted.R, undistorted.t, scene.R, scene.t) < 1e-4
 
 
@@ -191,7 +191,7 @@ def test_identical_and_collinear_points_are_a_failed_result_not_an_exception(bac
 def test_doubtful_results_carry_warnings():
     # 12 true matches among 48 random ones: a model is found, but on too little evidence.
     scene = make_scene(seed=113, n_points=60, noise_px=0.3, outlier_ratio=0.8)
-    result = estimate_pose(scene.pts1, scene.pts2, scene.K1, threshold=1.0)
+    result = estimate_pose(scene.pts1, scene.pts2, scene.K1, threshold_px=1.0)
     assert result.ok
     assert any("few inliers" in w for w in result.warnings)
     assert any("inlier ratio" in w for w in result.warnings)
@@ -215,8 +215,8 @@ def test_bad_input_raises_input_error_naming_the_argument():
         (lambda: estimate_pose(scene.pts1, scene.pts2, np.ones((3, 3))), "K1"),
         (lambda: estimate_pose(scene.pts1, scene.pts2, np.eye(2)), "K1"),
         (lambda: estimate_pose(scene.pts1, scene.pts2, None), "K1"),
-        (lambda: estimate_pose(scene.pts1, scene.pts2, K, threshold=0), "threshold"),
-        (lambda: estimate_fundamental(scene.pts1, scene.pts2, threshold=np.nan), "threshold"),
+        (lambda: estimate_pose(scene.pts1, scene.pts2, K, threshold_px=0), "^threshold_px: "),
+        (lambda: estimate_fundamental(scene.pts1, scene.pts2, threshold_px=np.nan), "^threshold_px: "),
         (lambda: estimate_pose(scene.pts1, scene.pts2, K, backend="magic"), "backend"),
         (lambda: estimate_fundamental(scene.pts1, scene.pts2, seed=-1), "seed"),
         (lambda: estimate_pose("pts", scene.pts2, K), "pts1"),
@@ -251,7 +251,7 @@ def test_strecha_fountain_wide_pair_pose_error(shared_data):
     pts1, pts2 = _sift_matches(a.path, b.path)
     R_gt, t_gt = relative_pose(a, b)
     # 1 px at the 1024 px working resolution is 3 px in the 3072 px input images
-    result = estimate_pose(pts1, pts2, a.camera, b.camera, threshold=3.0)
+    result = estimate_pose(pts1, pts2, a.camera, b.camera, threshold_px=3.0)
     assert result.ok and result.num_inliers > 200
     assert pose_error_deg(result.R, result.t, R_gt, t_gt) < 1.0
 
@@ -330,3 +330,15 @@ def test_scores_and_ordered_are_validated():
         estimate_fundamental(scene.pts1, scene.pts2, ordered="yes")
     with pytest.raises(InputError, match="^scores:"):
         estimate_pose(scene.pts1, scene.pts2, scene.K1, scores=np.ones(3))
+
+
+def test_threshold_keyword_is_a_deprecated_alias_of_threshold_px():
+    scene = make_scene(seed=4, n_points=120, noise_px=0.3)
+    with pytest.warns(DeprecationWarning, match="threshold_px"):
+        old = estimate_pose(scene.pts1, scene.pts2, scene.K1, scene.K2, threshold=1.5)
+    new = estimate_pose(scene.pts1, scene.pts2, scene.K1, scene.K2, threshold_px=1.5)
+    assert old.fit.threshold_px == new.fit.threshold_px == 1.5
+    assert np.array_equal(old.inliers, new.inliers)
+    with pytest.warns(DeprecationWarning):
+        fundamental = estimate_fundamental(scene.pts1, scene.pts2, threshold=2.0)
+    assert fundamental.fit.threshold_px == 2.0

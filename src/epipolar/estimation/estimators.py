@@ -12,6 +12,7 @@ on one line, a backend that finds nothing) gives a result with ``ok == False`` a
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from typing import Any
 
@@ -117,7 +118,7 @@ def estimate_pose(
     pts2: Any,
     K1: Camera | np.ndarray,
     K2: Camera | np.ndarray | None = None,
-    threshold: float = 1.0,
+    threshold_px: float = 1.0,
     backend: str | None = None,
     *,
     seed: int = 0,
@@ -125,6 +126,7 @@ def estimate_pose(
     min_triangulation_angle_deg: float = 2.0,
     scores: Any = None,
     ordered: bool = False,
+    threshold: float | None = None,
 ) -> PoseEstimate:
     """Estimate the relative pose of two calibrated views from pixel correspondences.
 
@@ -140,7 +142,8 @@ def estimate_pose(
             depend on the order of the rows.
         K1: camera of image 1, a ``Camera`` (distortion is removed) or a (3, 3) K.
         K2: camera of image 2; None means the same as ``K1``.
-        threshold: inlier threshold on the Sampson distance, px of the images as given.
+        threshold_px: inlier threshold on the Sampson distance, px of the images as given (the
+            name every threshold has, docs/conventions.md); ``threshold=`` is its deprecated alias.
         backend: a key of ``epipolar.estimation.backends.BACKENDS`` (None = the default, PoseLib).
         seed: RANSAC seed (ignored when ``settings`` is given); same input and seed, same output.
         settings: full RANSAC settings (confidence, iteration limits, refinement).
@@ -161,7 +164,7 @@ def estimate_pose(
     pts1, pts2 = check_point_pair(pts1, pts2, min_count=MIN_POINTS["E"])
     camera1 = _camera(K1, "K1")
     camera2 = camera1 if K2 is None else _camera(K2, "K2")
-    threshold = check_positive(threshold, "threshold")
+    threshold = _threshold(threshold_px, threshold)
     get_backend(backend)
     settings = settings or RansacSettings(seed=_seed(seed))
     scores = _scores(scores, ordered, len(pts1))
@@ -175,13 +178,14 @@ def estimate_pose(
 def estimate_fundamental(
     pts1: Any,
     pts2: Any,
-    threshold: float = 1.0,
+    threshold_px: float = 1.0,
     backend: str | None = None,
     *,
     seed: int = 0,
     settings: RansacSettings | None = None,
     scores: Any = None,
     ordered: bool = False,
+    threshold: float | None = None,
 ) -> FundamentalEstimate:
     """Estimate the fundamental matrix of two uncalibrated views from pixel correspondences.
 
@@ -193,7 +197,7 @@ def estimate_fundamental(
 
     Args:
         pts1, pts2: (N, 2) float pixel (x, y) correspondences, N >= 7.
-        threshold: inlier threshold on the Sampson distance, px.
+        threshold_px: inlier threshold on the Sampson distance, px (``threshold=``: deprecated alias).
         backend, seed, settings, scores, ordered: as in ``estimate_pose``.
 
     Returns:
@@ -205,7 +209,7 @@ def estimate_fundamental(
             unknown backend or bad ``scores`` / ``ordered``.
     """
     pts1, pts2 = check_point_pair(pts1, pts2, min_count=MIN_POINTS["F"])
-    threshold = check_positive(threshold, "threshold")
+    threshold = _threshold(threshold_px, threshold)
     get_backend(backend)
     settings = settings or RansacSettings(seed=_seed(seed))
     scores = _scores(scores, ordered, len(pts1))
@@ -213,6 +217,18 @@ def estimate_fundamental(
     if not fit.ok:
         return FundamentalEstimate(None, fit.inliers, fit, False, fit.message or "no model")
     return FundamentalEstimate(fit.matrix, fit.inliers, fit, True, "", _warnings(fit, None))
+
+
+def _threshold(threshold_px: Any, threshold: Any) -> float:
+    """The checked pixel threshold; ``threshold=`` still works for one release, with a warning."""
+    if threshold is not None:
+        warnings.warn(
+            "threshold= is deprecated: use threshold_px= (pixels, docs/conventions.md)",
+            DeprecationWarning,
+            stacklevel=3,
+        )
+        threshold_px = threshold
+    return check_positive(threshold_px, "threshold_px")
 
 
 def _warnings(fit: ModelFit, pose: Pose | None) -> tuple[str, ...]:
