@@ -281,6 +281,17 @@ class Camera:
         return float(self.K[1, 2])
 
     @property
+    def K_skew_free(self) -> np.ndarray:
+        """(3, 3) K with its skew set to 0: the ideal pinhole that E's undistorted pixels live in.
+
+        Re-projecting normalized points with it keeps the geometry exact (E is defined on normalized
+        coordinates) while letting PoseLib's PINHOLE model, which has no skew term, be used directly.
+        """
+        K = np.array(self.K, dtype=np.float64)
+        K[0, 1] = 0.0
+        return K
+
+    @property
     def focal(self) -> float:
         """Mean focal length ``(fx + fy) / 2``, px: converts a pixel threshold to normalized units."""
         return 0.5 * (self.fx + self.fy)

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from epipolar.camera import Camera
 from epipolar.diagnose.metrics import Inputs
 from epipolar.geometry import fundamental_from_essential, rotation_from_axis_angle, skew, to_homogeneous
 from epipolar.results import ModelFit
@@ -17,15 +16,9 @@ def undistorted_pixels(inp: Inputs, rows: np.ndarray) -> tuple[np.ndarray, np.nd
     """Undistorted pixels of the given rows in each camera's skew-free pinhole (as E was scored)."""
     out = []
     for cam, pts in ((inp.camera1, inp.matches.pts1), (inp.camera2, inp.matches.pts2)):
-        K = skew_free(cam)
+        K = cam.K_skew_free
         out.append(to_homogeneous(cam.normalize(pts[rows])) @ K[:2].T)
     return out[0], out[1]
-
-
-def skew_free(cam: Camera) -> np.ndarray:
-    K = np.array(cam.K, dtype=np.float64)
-    K[0, 1] = 0.0
-    return K
 
 
 def _signed_sampson(F: np.ndarray, x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
@@ -52,7 +45,7 @@ def pose_uncertainty(inp: Inputs, distinct: np.ndarray) -> dict:
     if rows.size < 8:
         return out
     x1, x2 = (to_homogeneous(p) for p in undistorted_pixels(inp, rows))
-    K1, K2 = skew_free(inp.camera1), skew_free(inp.camera2)
+    K1, K2 = inp.camera1.K_skew_free, inp.camera2.K_skew_free
     R0, t0 = np.asarray(pose.R), np.asarray(pose.t) / np.linalg.norm(pose.t)
     b1 = np.cross(t0, [1.0, 0, 0] if abs(t0[0]) < 0.9 else [0, 1.0, 0])
     b1 /= np.linalg.norm(b1)

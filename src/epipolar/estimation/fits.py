@@ -170,7 +170,7 @@ def fit_essential(
     if failed is not None:
         return failed
     start = time.perf_counter()
-    K1, K2 = _skew_free(camera1), _skew_free(camera2)
+    K1, K2 = camera1.K_skew_free, camera2.K_skew_free
     und1 = to_homogeneous(camera1.normalize(pts1)) @ K1[:2].T
     und2 = to_homogeneous(camera2.normalize(pts2)) @ K2[:2].T
     order, settings = sampling(scores, pts1, pts2, settings)
@@ -353,14 +353,3 @@ def _score(raw: RawFit, kind, pts1, pts2, threshold, backend, start, residual_fn
         R=R,
         t=t,
     )
-
-
-def _skew_free(camera: Camera) -> np.ndarray:
-    """The camera's K without skew: backends take undistorted pixels of this ideal pinhole camera.
-
-    Re-projecting normalized points with it keeps the geometry exact (E is defined on normalized
-    coordinates) while letting PoseLib's PINHOLE model, which has no skew term, be used directly.
-    """
-    K = np.array(camera.K, dtype=np.float64)
-    K[0, 1] = 0.0
-    return K

@@ -22,6 +22,7 @@ import numpy as np
 
 from epipolar.camera import Camera
 from epipolar.errors import CalibrationError, InputError
+from epipolar.geometry import epipoles
 from epipolar.lens import undistort_rectify_map
 from epipolar.stereo.rig import StereoRig
 from epipolar.stereo.sparse import RectifiedMatches, match_pair
@@ -171,14 +172,6 @@ class UncalibratedRectification:
     check: dict
     distortion: dict
     reasons: list[str]
-
-
-def epipoles(F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Homogeneous epipoles (3,) of image 1 (``F e1 = 0``) and image 2 (``F^T e2 = 0``), unit norm."""
-    _, _, vt = np.linalg.svd(F)
-    e1 = vt[-1]
-    _, _, vt2 = np.linalg.svd(F.T)
-    return e1, vt2[-1]
 
 
 def _inside(e: np.ndarray, width: int, height: int) -> bool:
