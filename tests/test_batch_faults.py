@@ -195,3 +195,37 @@ def test_names_outside_the_images_folder(tmp_path, views):
     (row,) = read_rows(tmp_path / "o.jsonl")
     assert row["status"] == "error" and "hunter2" not in row["error"]["message"]
     assert "password" not in allowed.stdout + allowed.stderr
+
+
+def test_the_sync_cancel_race_of_distributed_is_filtered_and_nothing_else():
+    """Ctrl-C before ``distributed.utils.sync`` assigned its future: the queued ``cancel`` raises
+    NameError on the loop thread and Tornado logs it. Rebuild that frame (a function named cancel in
+    distributed/utils.py reading an unassigned free variable) and check the filter drops only it."""
+    import logging
+    import sys
+
+    import distributed.utils
+
+    from epipolar.batch.cluster import _SyncCancelRace
+
+    source = "def outer():\n    def cancel():\n        return future\n    return cancel\n    future = None\n"
+    namespace: dict = {}
+    exec(compile(source, distributed.utils.__file__, "exec"), namespace)
+
+    def record_of(call):
+        try:
+            call()
+        except NameError:
+            return logging.LogRecord(
+                "tornado.application", logging.ERROR, "", 0, "callback", None, sys.exc_info()
+            )
+        raise AssertionError("expected a NameError")
+
+    def elsewhere():
+        raise NameError("a bug of ours")
+
+    race = _SyncCancelRace()
+    assert race.filter(record_of(namespace["outer"]())) is False
+    assert race.filter(record_of(elsewhere)) is True
+    plain = logging.LogRecord("tornado.application", logging.ERROR, "", 0, "no exception", None, None)
+    assert race.filter(plain) is True

@@ -10,7 +10,7 @@ import tempfile
 import threading
 import warnings
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import ExitStack, contextmanager
 
 from epipolar.batch.tasks import SINGLE_THREAD_ENV
 from epipolar.errors import InputError
@@ -98,10 +98,41 @@ def check_scheduler_address(address: str) -> None:
         ) from None
 
 
+class _SyncCancelRace(logging.Filter):
+    """Drops the one log record of a known race in ``distributed.utils.sync``: Ctrl-C landing before
+    the coroutine assigned its future makes the queued ``cancel`` callback raise NameError on the loop
+    thread, which Tornado logs as "Exception in callback" with a traceback (ten lines on the user's
+    terminal, at any moment of the interrupt, so silencing after the interrupt is too late)."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        exc = record.exc_info[1] if record.exc_info else None
+        if not isinstance(exc, NameError) or exc.__traceback__ is None:
+            return True
+        last = exc.__traceback__
+        while last.tb_next is not None:
+            last = last.tb_next
+        code = last.tb_frame.f_code
+        return not (
+            code.co_name == "cancel" and code.co_filename.endswith(os.path.join("distributed", "utils.py"))
+        )
+
+
 @contextmanager
 def dask_client(workers: int | None = None, scheduler: str | None = None, dashboard: bool = False):
     """A ``distributed.Client`` on ``scheduler``, or on an embedded LocalCluster of ``workers``
-    single-threaded processes (closed on exit).
+    single-threaded processes (closed on exit); ``_SyncCancelRace`` filters Tornado's log meanwhile."""
+    race, tornado_log = _SyncCancelRace(), logging.getLogger("tornado.application")
+    tornado_log.addFilter(race)
+    try:
+        with _client(workers, scheduler, dashboard) as client:
+            yield client
+    finally:
+        tornado_log.removeFilter(race)
+
+
+@contextmanager
+def _client(workers: int | None, scheduler: str | None, dashboard: bool):
+    """The client of ``dask_client``.
 
     The embedded cluster keeps its scratch files (worker locks, spilled data) in a temporary folder
     removed on exit, not in a shared ``dask-scratch-space``; its HTTP server listens on a free port,
@@ -133,15 +164,10 @@ def dask_client(workers: int | None = None, scheduler: str | None = None, dashbo
                 local_directory=scratch,
                 silence_logs=logging.ERROR,
             )
-        silenced = None
-        try:
-            with cluster, Client(cluster) as client:
-                try:
-                    yield client
-                except KeyboardInterrupt:
-                    silenced = dask_logs_silenced()  # for the teardown that follows
-                    silenced.__enter__()
-                    raise
-        finally:
-            if silenced is not None:
-                silenced.__exit__(None, None, None)
+        # The outer stack closes after the cluster: logs silenced on Ctrl-C stay so through its teardown.
+        with ExitStack() as teardown, cluster, Client(cluster) as client:
+            try:
+                yield client
+            except KeyboardInterrupt:
+                teardown.enter_context(dask_logs_silenced())
+                raise

@@ -48,12 +48,11 @@ def second_motion_metrics(
     if found.F is not None:
         # Share of the primary's inliers the second F explains too (within its band): about the
         # chance share for another motion, nearly all for a copy of the primary fitted to its noise tail.
-        own = primary.inliers & distinct & ~found.inliers
-        if own.any():
-            r2 = sampson_distance(found.F, pts1[own], pts2[own])
+        first = primary.inliers & distinct & ~found.inliers
+        if first.any():
+            r2 = sampson_distance(found.F, pts1[first], pts2[first])
             out["second_model_overlap"] = float(np.mean(r2 <= found.band_px))
         ratios = np.asarray(inp.matches.ratios)
-        first = primary.inliers & distinct & ~found.inliers
         out["second_model_ambiguity"] = rank_shift(ratios[found.inliers], ratios[first])
     return out, found
 
