@@ -136,3 +136,55 @@ def test_kusvod2_depth_is_not_planar(shared_data, name):
     a, b = _pair(shared_data / "fundamental" / "kusvod2", name)
     d = analyze(a, b).diagnosis
     assert d.configuration not in PLANAR, d.reason("homography")
+
+
+def _plane_and_layer(window: float | None, n_layer: int = 30):
+    """300 plane points and ``n_layer`` correct points of a second depth layer; with ``window`` (px)
+    only layer points whose image-1 position lies in a ``window`` x ``window`` square near the image
+    centre (a small object in front of a facade), else the first ``n_layer`` of them, spread out."""
+    plane = make_scene(seed=3, n_points=300, noise_px=0.3, planar=True)
+    layer = make_scene(seed=3, n_points=3000, noise_px=0.3, depth_range=(2.0, 4.0))
+    assert np.allclose(plane.R, layer.R) and np.allclose(plane.K1, layer.K1)
+    rows = np.arange(len(layer.pts1))
+    if window is not None:
+        corner = np.asarray(SIZE) / 2 - window / 2
+        inside = np.all((layer.pts1 >= corner) & (layer.pts1 < corner + window), axis=1)
+        rows = rows[inside]
+    rows = rows[:n_layer]
+    assert len(rows) == n_layer
+    groups = [(plane.pts1, plane.pts2, DISTINCTIVE), (layer.pts1[rows], layer.pts2[rows], DISTINCTIVE)]
+    return plane, _matches(groups)
+
+
+def test_depth_in_one_small_region_leaves_the_uncalibrated_epipole_free():
+    # 30 off-plane points in a 120 px square (1.8 % of the image): depth is shown (the homography check
+    # passes), but their parallax lines nearly coincide, so F's epipole is free along them.
+    _, found = _plane_and_layer(window=120.0)
+    d = analyze(BLANK, BLANK, matches=found).diagnosis
+    assert d.reason("homography").passed is True and d.metrics["off_plane_inliers"] >= 15
+    reason = d.reason("depth_coverage")
+    assert reason.passed is False and reason.value < 0.03, reason
+    assert d.configuration == "uncalibrated" and d.verdict == "weak"
+    assert "depth_coverage" in [a.check for a in d.actions]
+
+
+def test_depth_spread_over_the_image_fixes_the_uncalibrated_epipole():
+    _, found = _plane_and_layer(window=None)
+    d = analyze(BLANK, BLANK, matches=found).diagnosis
+    reason = d.reason("depth_coverage")
+    assert d.reason("homography").passed is True and reason.passed is True and reason.value > 0.1, reason
+
+
+def test_with_k_the_plane_fixes_e_and_depth_coverage_is_skipped():
+    plane, found = _plane_and_layer(window=120.0)
+    d = analyze(BLANK, BLANK, plane.K1, plane.K2, matches=found).diagnosis
+    assert d.reason("depth_coverage").passed is None
+    assert "K" in d.reason("depth_coverage").message
+
+
+def test_eiffel_depth_in_one_corner_is_not_reliable(shared_data):
+    # homogr's Eiffel: at 1024 px 27 one-to-one inliers lie 14-19 px off the GT homography, all in one
+    # 130 px patch near the bottom (0.6 % of the image): real depth, but too local to fix F.
+    a, b = _pair(shared_data / "homography" / "homogr", "Eiffel")
+    result = analyze(a, b)
+    assert result.verdict != "reliable", result.diagnosis.reason("depth_coverage")

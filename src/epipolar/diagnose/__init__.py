@@ -192,7 +192,11 @@ def _model_reasons(
     h = scene.homography(metrics, calibrated, opts)
     reasons.append(h)
     if opts.extra_checks:
-        reasons += [fit_quality.coverage(metrics, opts), scene.rotation_only(metrics, opts)]
+        reasons += [
+            fit_quality.coverage(metrics, opts),
+            scene.depth_coverage(metrics, calibrated, h.passed, opts),
+            scene.rotation_only(metrics, opts),
+        ]
     reasons += [scene.cheirality(metrics, calibrated, opts), scene.parallax(metrics, calibrated, opts)]
     if opts.extra_checks:
         reasons += [

@@ -29,6 +29,8 @@ ACTIONS: dict[str, str] = {
     "or loosen {threshold_px} (or downscale with {max_image_side} and retry).",
     "coverage": "Inliers are clustered: raise the feature budget, or choose a pair whose overlap covers "
     "more of the images.",
+    "depth_coverage": "The depth that fixes F lies in one small region: give K (the plane then fixes E), "
+    "or choose a pair whose depth spreads over more of the images; use {result.H} for the plane.",
     "homography": "A homography explains the matches: use {result.H} for a planar scene or a rotation-only "
     "camera, or choose a pair with more depth variation and baseline for F / E.",
     "rotation_only": "The camera only rotated: use {result.H} (panorama stitching); a translation needs "

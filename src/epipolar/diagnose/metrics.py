@@ -233,14 +233,17 @@ def plane_metrics(inp: Inputs, distinct: np.ndarray, opts: DiagnosisOptions) -> 
     repeated structure lie off H too (docs/benchmarks.md: 60-75 % of SIFT's off-H inliers on the
     planar pairs). Metrics: ``h_inlier_ratio``, ``off_plane_inliers`` (one-to-one distinctive F
     inliers more than ``off_plane_factor`` H thresholds off H), ``off_plane_share`` (of the
-    distinctive F inliers), ``ambiguous_inliers`` (F inliers left out).
+    distinctive F inliers), ``off_plane_hull_share`` (the convex hull of those off-plane inliers as
+    a share of the image, the worse image: how much of it the parallax that fixes F's epipole
+    covers), ``ambiguous_inliers`` (F inliers left out).
     """
     F, H, E = inp.models.get("F"), inp.models.get("H"), inp.models.get("E")
     # With K, F only competes with H for support (RANSAC's F, as e_vs_f reads it); without K the
     # refitted F is the answer, and the question is what its epipole rests on.
     F = F.consensus if F is not None and _usable(E) else F
     primary = F if _usable(F) else inp.primary
-    keys = ("h_inlier_ratio", "off_plane_inliers", "off_plane_share", "ambiguous_inliers")
+    keys = ("h_inlier_ratio", "off_plane_inliers", "off_plane_share", "off_plane_hull_share")
+    keys += ("ambiguous_inliers",)
     out: dict = dict.fromkeys(keys)
     if primary is None or H is None:
         return out
@@ -257,7 +260,17 @@ def plane_metrics(inp: Inputs, distinct: np.ndarray, opts: DiagnosisOptions) -> 
     off = inliers & one_to_one_mask(inp.matches) & (H.residuals > opts.off_plane_factor * H.threshold_px)
     out["off_plane_inliers"] = int(np.count_nonzero(off))
     out["off_plane_share"] = out["off_plane_inliers"] / n if n else None
+    out["off_plane_hull_share"] = _worse_hull_share(inp, off)
     return out
+
+
+def _worse_hull_share(inp: Inputs, rows: np.ndarray) -> float | None:
+    """Convex-hull area share of the ``rows`` (bool mask) in the image where it is smaller; None
+    under three rows."""
+    if np.count_nonzero(rows) < 3:
+        return None
+    pts = ((inp.matches.pts1, inp.size1), (inp.matches.pts2, inp.size2))
+    return min(coverage(p[rows], size, 1)[1] for p, size in pts)
 
 
 def rotation_homography_deviation(inp: Inputs) -> float | None:

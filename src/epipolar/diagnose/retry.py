@@ -13,6 +13,7 @@ _SCENE = {
     "watermark",
     "homography",
     "rotation_only",
+    "depth_coverage",
     "parallax",
     "prior",
     "units",

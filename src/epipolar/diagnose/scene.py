@@ -81,6 +81,50 @@ def homography(m: dict, calibrated: bool, opts: DiagnosisOptions) -> Reason:
     )
 
 
+def depth_coverage(m: dict, calibrated: bool, depth_shown: bool | None, opts: DiagnosisOptions) -> Reason:
+    """Uncalibrated, with depth shown (``depth_shown``: the homography check passed): does the
+    parallax that fixes F's epipole cover the image?
+
+    ``F = [e']x H`` for the plane H: the plane's inliers fit every epipole, so e' rests on the
+    inliers clearly off H alone (``off_plane_inliers``), each of them a line through e' (the
+    plane-plus-parallax of Irani & Anandan 1998). Taken from one small region those lines nearly
+    coincide, and e' is poorly fixed along them: F is extrapolated from that region to the rest of
+    the image, however well its inliers fit (on synthetic planes with 30 off-plane points at 0.3 px,
+    a 120 px patch leaves the epipole 3x further off than the same points spread out, median 0.34
+    against 0.12 deg, and over 2 deg off on 3 scenes of 10 against 1: benchmarks/depth_coverage.py).
+    The off-plane inliers' convex hull (the worse image) must cover at least ``min_hull_area_share`` of the image, the
+    bound the ``coverage`` check puts on all inliers. With K the plane fixes E up to two solutions
+    (Longuet-Higgins 1986) and the points off it only choose between them (``plane_choice``):
+    skipped.
+    """
+    share, n_off = m.get("off_plane_hull_share"), m.get("off_plane_inliers")
+    bound = opts.min_hull_area_share
+    if calibrated or depth_shown is not True or share is None:
+        why = (
+            "with K the plane fixes E's epipole"
+            if calibrated
+            else "the scene is planar or no homography was fitted"
+            if depth_shown is not True
+            else "fewer than 3 inliers lie clearly off the plane"
+        )
+        return Reason("depth_coverage", share, bound, None, f"Skipped: {why}.", severity="warn")
+    text = (
+        f"The {n_off} inliers clearly off the plane, which alone fix F's epipole, span a convex hull of "
+        f"{share:.1%} of the image (worse image; bound {bound:.0%})"
+    )
+    if share >= bound:
+        return Reason("depth_coverage", share, bound, True, text + ".", severity="warn")
+    return Reason(
+        "depth_coverage",
+        share,
+        bound,
+        False,
+        text + ": the epipole rests on the parallax of one small region, so it is poorly fixed along "
+        "the line through it and F is extrapolated everywhere else.",
+        severity="warn",
+    )
+
+
 def plane_choice_resolved(m: dict) -> bool:
     """The points deciding between E's motion and the other plane solution side with E (sign test).
 
