@@ -92,10 +92,10 @@ def depth_coverage(m: dict, calibrated: bool, depth_shown: bool | None, opts: Di
     the image, however well its inliers fit (benchmarks/depth_coverage.py: on synthetic planes with
     30 off-plane points at 0.3 px, a 120 px patch leaves the epipole 3x further off than the same
     points spread out, median 0.34 against 0.12 deg, and over 2 deg off on 3 scenes of 10 against 1).
-    The off-plane inliers' convex hull (the worse image) must cover at least ``min_hull_area_share`` of the image, the
-    bound the ``coverage`` check puts on all inliers. With K the plane fixes E up to two solutions
-    (Longuet-Higgins 1986) and the points off it only choose between them (``plane_choice``):
-    skipped.
+    The off-plane inliers' convex hull (the worse image) must cover at least ``min_hull_area_share``
+    of the image, the bound the ``coverage`` check puts on all inliers. With K the plane fixes E up
+    to two solutions (Longuet-Higgins 1986) and the points off it only choose between them
+    (``plane_choice``): skipped.
     """
     share, n_off = m.get("off_plane_hull_share"), m.get("off_plane_inliers")
     bound = opts.min_hull_area_share
