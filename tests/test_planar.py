@@ -188,3 +188,19 @@ def test_eiffel_depth_in_one_corner_is_not_reliable(shared_data):
     a, b = _pair(shared_data / "homography" / "homogr", "Eiffel")
     result = analyze(a, b)
     assert result.verdict != "reliable", result.diagnosis.reason("depth_coverage")
+
+
+def test_depth_coverage_reads_the_hull_share_against_the_coverage_bound():
+    from epipolar.diagnose.scene import depth_coverage
+
+    opts = DiagnosisOptions()  # min_hull_area_share 0.03, the coverage check's bound
+    m = {"off_plane_hull_share": 0.05, "off_plane_inliers": 20}
+    assert depth_coverage(m, False, True, opts).passed is True
+    assert depth_coverage({**m, "off_plane_hull_share": 0.02}, False, True, opts).passed is False
+    assert depth_coverage(m, False, True, DiagnosisOptions(min_hull_area_share=0.06)).passed is False
+    # Skipped: with K, on a plane (the homography check failed or did not run), without a share
+    # (under three off-plane inliers, or no image sizes).
+    assert depth_coverage(m, True, True, opts).passed is None
+    assert depth_coverage(m, False, False, opts).passed is None
+    assert depth_coverage(m, False, None, opts).passed is None
+    assert depth_coverage({**m, "off_plane_hull_share": None}, False, True, opts).passed is None

@@ -266,8 +266,8 @@ def plane_metrics(inp: Inputs, distinct: np.ndarray, opts: DiagnosisOptions) -> 
 
 def _worse_hull_share(inp: Inputs, rows: np.ndarray) -> float | None:
     """Convex-hull area share of the ``rows`` (bool mask) in the image where it is smaller; None
-    under three rows."""
-    if np.count_nonzero(rows) < 3:
+    under three rows or without the image sizes (a share of the points' own extent says nothing)."""
+    if np.count_nonzero(rows) < 3 or inp.size1 is None or inp.size2 is None:
         return None
     pts = ((inp.matches.pts1, inp.size1), (inp.matches.pts2, inp.size2))
     return min(coverage(p[rows], size, 1)[1] for p, size in pts)
