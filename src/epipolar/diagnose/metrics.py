@@ -237,31 +237,54 @@ def plane_metrics(inp: Inputs, distinct: np.ndarray, opts: DiagnosisOptions) -> 
     a share of the image, the worse image: how much of it the parallax that fixes F's epipole
     covers), ``ambiguous_inliers`` (F inliers left out).
     """
-    F, H, E = inp.models.get("F"), inp.models.get("H"), inp.models.get("E")
-    # With K, F only competes with H for support (RANSAC's F, as e_vs_f reads it); without K the
-    # refitted F is the answer, and the question is what its epipole rests on.
-    F = F.consensus if F is not None and _usable(E) else F
-    primary = F if _usable(F) else inp.primary
     keys = ("h_inlier_ratio", "off_plane_inliers", "off_plane_share", "off_plane_hull_share")
     keys += ("ambiguous_inliers",)
     out: dict = dict.fromkeys(keys)
-    if primary is None or H is None:
+    rows = plane_test_rows(inp.matches, inp.models, distinct, opts)
+    if rows is None:
         return out
-    # With K, E's epipole is not free on a plane: H fixes the motion up to a two-fold ambiguity
-    # (Longuet-Higgins 1986), so E cannot line up with wrong matches as F does; every match counts.
-    keep = distinct if _usable(E) else distinct & distinctive_mask(inp.matches, opts)
-    inliers = primary.inliers & keep
-    n = int(np.count_nonzero(inliers))
-    out["ambiguous_inliers"] = int(np.count_nonzero(primary.inliers & distinct)) - n
+    counted, off, ambiguous, on_plane = rows
+    n = int(np.count_nonzero(counted))
+    out["ambiguous_inliers"] = ambiguous
     if n:
-        out["h_inlier_ratio"] = int(np.count_nonzero(H.inliers & keep)) / n
-    if not primary.ok or not H.ok:
+        out["h_inlier_ratio"] = int(np.count_nonzero(on_plane)) / n
+    if off is None:
         return out
-    off = inliers & one_to_one_mask(inp.matches) & (H.residuals > opts.off_plane_factor * H.threshold_px)
     out["off_plane_inliers"] = int(np.count_nonzero(off))
     out["off_plane_share"] = out["off_plane_inliers"] / n if n else None
     out["off_plane_hull_share"] = _worse_hull_share(inp, off)
     return out
+
+
+def plane_test_rows(
+    matches: Matches, models: Mapping[str, ModelFit], distinct: np.ndarray, opts: DiagnosisOptions
+) -> tuple[np.ndarray, np.ndarray | None, int, np.ndarray] | None:
+    """The rows the planar test counts (``plane_metrics``): (N,) bool masks and a count.
+
+    Returns ``(counted, off_plane, ambiguous, on_plane)``: H's competitor's inliers that count
+    (distinct, and distinctive without K), of those the one-to-one ones more than
+    ``off_plane_factor`` H thresholds off H (None unless both models were found), how many of its
+    distinct inliers were left out as ambiguous, and the rows that count and that H keeps (the
+    numerator of H's share: its own inliers, which may lie outside the competitor's). None when
+    there is no homography or no competitor.
+    """
+    F, H, E = models.get("F"), models.get("H"), models.get("E")
+    # With K, F only competes with H for support (RANSAC's F, as e_vs_f reads it); without K the
+    # refitted F is the answer, and the question is what its epipole rests on.
+    F = F.consensus if F is not None and _usable(E) else F
+    primary = F if _usable(F) else (E or F)
+    if primary is None or H is None:
+        return None
+    # With K, E's epipole is not free on a plane: H fixes the motion up to a two-fold ambiguity
+    # (Longuet-Higgins 1986), so E cannot line up with wrong matches as F does; every match counts.
+    keep = distinct if _usable(E) else distinct & distinctive_mask(matches, opts)
+    counted = primary.inliers & keep
+    ambiguous = int(np.count_nonzero(primary.inliers & distinct)) - int(np.count_nonzero(counted))
+    on_plane = H.inliers & keep
+    if not primary.ok or not H.ok:
+        return counted, None, ambiguous, on_plane
+    off = counted & one_to_one_mask(matches) & (H.residuals > opts.off_plane_factor * H.threshold_px)
+    return counted, off, ambiguous, on_plane
 
 
 def _worse_hull_share(inp: Inputs, rows: np.ndarray) -> float | None:
