@@ -65,7 +65,7 @@ def test_report_shows_verdict_checks_metrics_and_pictures(analyzed):
         assert f"<td>{reason.check}</td>" in html
     for name in result.diagnosis.metrics:
         assert f"<td>{name}</td>" in html
-    for key in ("matches", "epilines", "coverage", "residuals"):
+    for key in ("matches", "epilines", "coverage", "depth", "residuals"):
         assert f'id="figure-{key}"' in html
     assert 'id="view3d"' in html and 'id="stereo"' not in html
 
@@ -188,7 +188,8 @@ def test_write_figures_writes_pngs(analyzed, tmp_path):
     result, pair = analyzed
     figures = collect_figures(result, pair.image1, pair.image2)
     paths = write_figures(tmp_path / "figs", figures)
-    assert sorted(p.name for p in paths) == ["coverage.png", "epilines.png", "matches.png", "residuals.png"]
+    names = ["coverage.png", "depth.png", "epilines.png", "matches.png", "residuals.png"]
+    assert sorted(p.name for p in paths) == names
     for path in paths:
         assert cv2.imread(str(path)).shape == figures[path.stem].shape
     blocker = tmp_path / "file"
@@ -216,6 +217,7 @@ def test_cli_report_and_figures(pair_files, tmp_path):
     assert "a.png" in html and 'class="banner reliable"' in html
     assert sorted(p.name for p in (tmp_path / "f").iterdir()) == [
         "coverage.png",
+        "depth.png",
         "epilines.png",
         "matches.png",
         "residuals.png",

@@ -224,7 +224,7 @@ def test_draw_disparity_bad_input():
 def test_result_figures_and_the_F_they_draw(analyzed):
     result, pair = analyzed
     figures = result_figures(result, pair.image1, pair.image2)
-    assert set(figures) == {"matches", "epilines", "coverage", "residuals"}
+    assert set(figures) == {"matches", "epilines", "coverage", "depth", "residuals"}
     for picture in figures.values():
         assert picture.dtype == np.uint8 and picture.ndim == 3 and picture.shape[1] <= 1600
     F, fit = display_model(result)
@@ -239,3 +239,41 @@ def test_display_model_uncalibrated_uses_the_F_fit(rendered_pair):
     result = epipolar.analyze(rendered_pair.image1, rendered_pair.image2)
     F, fit = display_model(result)
     assert fit.kind == "F" and np.array_equal(F, result.F)
+
+
+def test_depth_evidence_marks_the_points_off_the_plane_and_the_epipole():
+    from epipolar.synthetic import make_scene
+    from epipolar.viz.depth import EPIPOLE, OFF_PLANE, draw_depth_evidence
+
+    plane = make_scene(seed=5, n_points=200, planar=True)  # its epipole lies inside image 2
+    layer = make_scene(seed=5, n_points=20, depth_range=(2.0, 4.0))
+    pts1, pts2 = np.vstack([plane.pts1, layer.pts1]), np.vstack([plane.pts2, layer.pts2])
+    on = np.r_[np.ones(200, bool), np.zeros(20, bool)]
+    image = np.full((plane.image_size[1], plane.image_size[0]), 128, np.uint8)
+    out = draw_depth_evidence(image, pts1, pts2, plane.H, on, ~on, plane.F, max_width=None)
+    assert out.shape == (*image.shape, 3)
+    # Each point keeps its colour at its own pixel (the off-plane ones drawn last, on top).
+    for p in pts2[~on]:
+        x, y = np.round(p).astype(int)
+        assert tuple(out[y, x]) == OFF_PLANE
+    drawn_green = [tuple(out[y, x]) == INLIER for x, y in np.round(pts2[on]).astype(int)]
+    assert np.mean(drawn_green) > 0.8  # a few lie under an orange line or point
+    # The epipole of F in image 2 (F^T e' = 0) gets the cross when inside the picture.
+    e = np.linalg.svd(plane.F.T)[2][-1]
+    e = e[:2] / e[2]
+    x, y = np.round(e).astype(int)
+    assert 0 <= x < image.shape[1] and 0 <= y < image.shape[0]
+    assert tuple(out[y, x]) == EPIPOLE
+    with pytest.raises(InputError, match="off_plane"):
+        draw_depth_evidence(image, pts1, pts2, plane.H, on, np.ones(3, bool))
+
+
+def test_result_figures_show_depth_only_with_a_homography():
+    from epipolar.synthetic import make_scene
+
+    scene = make_scene(seed=2, n_points=150, noise_px=0.3)
+    blank = np.zeros((scene.image_size[1], scene.image_size[0]), np.uint8)
+    result = epipolar.analyze(blank, blank, matches=(scene.pts1, scene.pts2))
+    assert "depth" in result_figures(result, blank, blank)
+    without_h = epipolar.analyze(blank, blank, matches=(scene.pts1, scene.pts2), fit_homography=False)
+    assert "depth" not in result_figures(without_h, blank, blank)

@@ -34,6 +34,9 @@ _CAPTIONS = {
     "matches": "Matches: inliers green, outliers red (lines for a sample).",
     "epilines": "Epipolar lines of a sample of inliers: each point should sit on the line of its colour.",
     "coverage": "Inlier coverage of image 1: inliers per cell; red cells have none.",
+    "depth": "Depth evidence in image 2: inliers on the homography (green) and clearly off it (orange, "
+    "joined to where the plane puts them). Only the orange ones fix F's epipole (+, where their lines "
+    "meet); the outline is the region they cover.",
     "residuals": "Residuals of all matches under the model, with the inlier threshold.",
     "rectified": "Rectified pair: a scene point must lie on the same row in both images.",
     "disparity": "Disparity (px); black = no value.",
@@ -259,7 +262,7 @@ def build_report(
     short = (Path(names[0]).name or names[0], Path(names[1]).name or names[1])
     summary = result.to_dict()
     pictures = []
-    for key in ("matches", "epilines", "coverage", "residuals"):
+    for key in ("matches", "epilines", "coverage", "depth", "residuals"):
         if key in figures:
             small, _ = fit_width(figures[key], MAX_FIGURE_WIDTH)
             fmt = ".png" if key == "residuals" else ".jpg"

@@ -34,6 +34,7 @@ from epipolar.viz._common import (
     side_by_side,
     to_px,
 )
+from epipolar.viz.depth import depth_figure
 
 _SHIFT = 4  # sub-pixel drawing: OpenCV takes coordinates times 2**shift
 _ONE = 1 << _SHIFT
@@ -316,14 +317,15 @@ def display_model(result: TwoViewResult) -> tuple[np.ndarray | None, ModelFit | 
 
 
 def result_figures(result: TwoViewResult, image1: Any, image2: Any) -> dict[str, np.ndarray]:
-    """The standard pictures of a result, by name: matches, epilines, coverage, residuals.
+    """The standard pictures of a result, by name: matches, epilines, coverage, depth, residuals.
 
     Args:
         result: what ``analyze`` returned for these images.
         image1, image2: the images as given to ``analyze`` (arrays).
 
     Returns:
-        {name: BGR uint8 image}; "epilines" and "residuals" only when a model was found.
+        {name: BGR uint8 image}; "epilines" and "residuals" only when a model was found, "depth"
+        (``viz.depth``) only when the planar test compared a homography with F / E.
     """
     F, fit = display_model(result)
     m = result.matches
@@ -335,6 +337,9 @@ def result_figures(result: TwoViewResult, image1: Any, image2: Any) -> dict[str,
     if F is not None:
         out["epilines"] = draw_epilines(image1, image2, F, m.pts1, m.pts2, mask)
     out["coverage"] = draw_coverage(image1, m.pts1, mask)
+    depth = depth_figure(result, image2, F)
+    if depth is not None:
+        out["depth"] = depth
     if fit is not None:
         title = f"{fit.kind} Sampson distance (px)"
         out["residuals"] = draw_residual_histogram(np.asarray(fit.residuals), fit.threshold_px, title=title)
