@@ -156,9 +156,9 @@ def _plane_and_layer(window: float | None, n_layer: int = 30):
     return plane, _matches(groups)
 
 
-def test_depth_in_one_small_region_leaves_the_uncalibrated_epipole_free():
+def test_depth_in_one_small_region_makes_an_uncalibrated_f_weak():
     # 30 off-plane points in a 120 px square (1.8 % of the image): depth is shown (the homography check
-    # passes), but their parallax lines nearly coincide, so F's epipole is free along them.
+    # passes), but their parallax lines meet at a narrow angle and F is extrapolated beyond them.
     _, found = _plane_and_layer(window=120.0)
     d = analyze(BLANK, BLANK, matches=found).diagnosis
     assert d.reason("homography").passed is True and d.metrics["off_plane_inliers"] >= 15

@@ -87,11 +87,13 @@ def depth_coverage(m: dict, calibrated: bool, depth_shown: bool | None, opts: Di
 
     ``F = [e']x H`` for the plane H: the plane's inliers fit every epipole, so e' rests on the
     inliers clearly off H alone (``off_plane_inliers``), each of them a line through e' (the
-    plane-plus-parallax of Irani & Anandan 1998). Taken from one small region those lines nearly
-    coincide, and e' is poorly fixed along them: F is extrapolated from that region to the rest of
-    the image, however well its inliers fit (benchmarks/depth_coverage.py: on synthetic planes with
-    30 off-plane points at 0.3 px, a 120 px patch leaves the epipole 3x further off than the same
-    points spread out, median 0.34 against 0.12 deg, and over 2 deg off on 3 scenes of 10 against 1).
+    plane-plus-parallax of Irani & Anandan 1998). Taken from one small region those lines meet at a
+    narrow angle, so e' is fixed less well along them, and F is extrapolated from that region to the
+    rest of the image however well its inliers fit: the reason ``coverage`` gives for clustered
+    inliers, asked of the inliers that fix the epipole (benchmarks/depth_coverage.py: on synthetic
+    planes with 30 off-plane points at 0.3 px, a 120 px patch leaves the epipole 3x further off than
+    the same points spread out, median 0.34 against 0.12 deg, over 2 deg on 3 scenes of 10 against
+    1). A compact real second layer is therefore weak, never planar.
     The off-plane inliers' convex hull (the worse image) must cover at least ``min_hull_area_share``
     of the image, the bound the ``coverage`` check puts on all inliers. With K the plane fixes E up
     to two solutions (Longuet-Higgins 1986) and the points off it only choose between them
@@ -119,8 +121,8 @@ def depth_coverage(m: dict, calibrated: bool, depth_shown: bool | None, opts: Di
         share,
         bound,
         False,
-        text + ": the epipole rests on the parallax of one small region, so it is poorly fixed along "
-        "the line through it and F is extrapolated everywhere else.",
+        text + ": the epipole rests on the parallax of one small region; lines from there meet at a "
+        "narrow angle, and F is extrapolated to the rest of the image.",
         severity="warn",
     )
 
