@@ -23,11 +23,11 @@ import argparse
 from pathlib import Path
 
 import numpy as np
-import verdicts  # benchmarks/verdicts.py, beside this script
+import uncalibrated_pose  # benchmarks/uncalibrated_pose.py, beside this script
+import verdicts
 
 from epipolar import analyze
 from epipolar.config import DiagnosisOptions
-from epipolar.geometry import translation_error_deg
 from epipolar.results import Matches
 from epipolar.synthetic import make_scene
 
@@ -61,17 +61,13 @@ def synthetic_row(window: float | None, seeds: range) -> dict:
         if not F.ok:
             errors.append(180.0)
             continue
-        epipole = np.linalg.svd(np.asarray(F.matrix))[2][-1]
-        ray = np.linalg.solve(plane.K1, epipole)
-        errors.append(float(translation_error_deg(ray, -plane.R.T @ plane.t, up_to_sign=True)))
+        errors.append(uncalibrated_pose.epipole_error_from(plane.K1, plane.R, plane.t, F.matrix))
         failed += result.diagnosis.reason("depth_coverage").passed is False
     errors = np.array(errors)
     return {"errors": errors, "failed": failed}
 
 
 def shared_rows(data: Path) -> list[dict]:
-    import uncalibrated_pose  # beside this script
-
     detection = verdicts.Detection("sift", 2000, 512)
     rows = []
     for case in verdicts.load_cases(data, SETS):

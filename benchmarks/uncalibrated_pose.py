@@ -27,9 +27,14 @@ from epipolar.geometry import translation_error_deg
 
 def epipole_error_deg(case: verdicts.Case, F: np.ndarray) -> float:
     """Angle (deg, up to sign) between F's image-1 epipole through the GT K1 and camera 2's GT centre."""
+    return epipole_error_from(case.camera1.K, case.R, case.t, F)
+
+
+def epipole_error_from(K1, R, t, F: np.ndarray) -> float:
+    """``epipole_error_deg`` from the GT K1 (3, 3) and ``cam2_from_cam1`` pose (R (3, 3), t (3,))."""
     epipole = np.linalg.svd(np.asarray(F))[2][-1]
-    ray = np.linalg.solve(np.asarray(case.camera1.K), epipole)
-    centre = -np.asarray(case.R).T @ np.asarray(case.t)
+    ray = np.linalg.solve(np.asarray(K1), epipole)
+    centre = -np.asarray(R).T @ np.asarray(t)
     return float(translation_error_deg(ray, centre, up_to_sign=True))
 
 

@@ -237,8 +237,13 @@ def plane_metrics(inp: Inputs, distinct: np.ndarray, opts: DiagnosisOptions) -> 
     a share of the image, the worse image: how much of it the parallax that fixes F's epipole
     covers), ``ambiguous_inliers`` (F inliers left out).
     """
-    keys = ("h_inlier_ratio", "off_plane_inliers", "off_plane_share", "off_plane_hull_share")
-    keys += ("ambiguous_inliers",)
+    keys = (
+        "h_inlier_ratio",
+        "off_plane_inliers",
+        "off_plane_share",
+        "off_plane_hull_share",
+        "ambiguous_inliers",
+    )
     out: dict = dict.fromkeys(keys)
     rows = plane_test_rows(inp.matches, inp.models, distinct, opts)
     if rows is None:

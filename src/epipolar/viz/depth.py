@@ -16,6 +16,7 @@ import numpy as np
 
 from epipolar.config import DiagnosisOptions
 from epipolar.diagnose.metrics import distinct_mask, plane_test_rows
+from epipolar.geometry import epipoles
 from epipolar.results import TwoViewResult
 from epipolar.validation import check_matrix, check_point_pair
 from epipolar.viz._common import INLIER, as_bgr, check_mask, fit_width, put_text, scale_points, to_px
@@ -77,7 +78,7 @@ def draw_depth_evidence(
         outline = scale_points(hull.reshape(-1, 2).astype(np.float64), scale)
         cv2.polylines(out, [np.round(outline).astype(np.int32)], True, OFF_PLANE, 1, cv2.LINE_AA)
     if F is not None:
-        _mark_epipole(out, check_matrix(F, "F"), scale)
+        _mark_epipole(out, F, scale)
     text = f"{np.count_nonzero(plane & ~off)} inliers on the plane, {np.count_nonzero(off)} clearly off it"
     if share is not None:
         text += f" (hull {share:.1%} of image 2)"
@@ -88,7 +89,7 @@ def draw_depth_evidence(
 
 def _mark_epipole(out: np.ndarray, F: np.ndarray, scale: tuple[float, float]) -> None:
     """A cross at F's epipole in image 2 (``F^T e' = 0``) when it falls inside the picture."""
-    epipole = np.linalg.svd(F.T)[2][-1]
+    epipole = epipoles(F)[1]
     if abs(epipole[2]) < 1e-12:
         return
     p = scale_points((epipole[:2] / epipole[2])[None], scale)[0]
