@@ -12,7 +12,9 @@ Two tables:
 2. Every shared pair analysed without K (``benchmarks/verdicts.py``'s cached matches, the attempt its
    escalation chose; the pose sets without their K, the label sets as they are): the off-plane
    inliers' hull share (``off_plane_hull_share``, the worse image) where the homography check passed
-   (depth shown), smallest first, with the verdict and, on the pose sets, the epipole's error.
+   (depth shown), smallest first, with the verdict and, on the pose sets, the epipole's error; on
+   kusvod2 the median Sampson distance (px) of its hand-verified points (``_vpts.mat``) under the F
+   analyze returned (what its F is where it was checked).
 
     PYTHONPATH=$PWD/src .venv/bin/python benchmarks/depth_coverage.py [--rows 12]
 """
@@ -28,6 +30,7 @@ import verdicts
 
 from epipolar import analyze
 from epipolar.config import DiagnosisOptions
+from epipolar.geometry import sampson_distance
 from epipolar.results import Matches
 from epipolar.synthetic import make_scene
 
@@ -79,6 +82,8 @@ def shared_rows(data: Path) -> list[dict]:
             continue
         F = result.models["F"]
         error = uncalibrated_pose.epipole_error_deg(case, F.matrix) if case.R is not None else None
+        verified = _verified_points(case)
+        on_verified = None if verified is None else float(np.median(sampson_distance(F.matrix, *verified)))
         rows.append(
             {
                 "set": case.set,
@@ -87,9 +92,21 @@ def shared_rows(data: Path) -> list[dict]:
                 "off": d.metrics.get("off_plane_inliers"),
                 "verdict": d.verdict,
                 "error": error,
+                "verified": on_verified,
             }
         )
     return sorted(rows, key=lambda r: r["share"])
+
+
+def _verified_points(case) -> tuple[np.ndarray, np.ndarray] | None:
+    """kusvod2's hand-verified correspondences of a pair (image A, image B pixels), else None."""
+    from scipy.io import loadmat
+
+    path = Path(case.image1).parent / f"{case.name}_vpts.mat"
+    if case.set != "kusvod2" or not path.exists():
+        return None
+    raw = loadmat(path, squeeze_me=True, struct_as_record=False)["validation"].pts
+    return (raw[0:2] / raw[2]).T, (raw[3:5] / raw[5]).T
 
 
 def main() -> None:
@@ -119,15 +136,16 @@ def main() -> None:
     print(f"\nShared pairs without K, depth shown, smallest off-plane hull first (bound {bound:.0%}):\n")
     print(
         "| set | pair | off-plane inliers | hull share (worse image) | depth_coverage | verdict "
-        "| epipole error (deg) |"
+        "| epipole error (deg) | verified points, median Sampson (px) |"
     )
-    print("|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|")
     for r in rows[: args.rows]:
         error = "-" if r["error"] is None else f"{r['error']:.2f}"
+        verified = "-" if r["verified"] is None else f"{r['verified']:.2f}"
         state = "passed" if r["share"] >= bound else "failed"
         print(
             f"| {r['set']} | {r['name']} | {r['off']} | {r['share']:.2%} | {state} | {r['verdict']} "
-            f"| {error} |"
+            f"| {error} | {verified} |"
         )
     failed = [r for r in rows if r["share"] < bound]
     names = ", ".join(r["name"] for r in failed)
