@@ -1,22 +1,24 @@
-"""Learned matching (XFeat + LighterGlue, the `learned` extra) against SIFT on every shared pose set.
+"""Learned matching (the `learned` extra: XFeat + LighterGlue, ALIKED + LightGlue) against SIFT on every
+shared pose set.
 
 Protocol (benchmarks/pose.py's, docs/BENCHMARKS.md): SIFT 4000 + brute-force L2 + ratio 0.8 on images
-downscaled so the longer side is 1024 px (K scaled to match) against XFeat + LighterGlue at the
-``learned`` preset's budget and working side; the same estimator for both, ``epipolar.estimate_pose``
+downscaled so the longer side is 1024 px (K scaled to match) against XFeat + LighterGlue (4096
+keypoints) and ALIKED + LightGlue (2048) at 1024 px; the same estimator for all, ``epipolar.estimate_pose``
 with its defaults (PoseLib, 1 px at the working resolution); error = max(rotation, translation
 direction) in degrees, a failure counts as 180; AUC at 5 / 10 / 20 deg. ``--seeds N`` estimates each
 pair's pose with RANSAC seeds 0 ... N-1 and shows the mean AUC over them with its range (min-max):
-the spread that sampling alone gives. ``--xfeat-sides`` adds XFeat rows at other working sides (a
-sweep: on a set with few matches per pair, how much equivalent preprocessing moves the AUC).
+the spread that sampling alone gives. ``--xfeat-sides`` / ``--aliked-sides`` add rows at other
+working sides (a sweep: on a set with few matches per pair, how much equivalent preprocessing moves
+the AUC).
 
 Each (set, method) runs in a fresh process, so "peak MB" is that process's peak resident memory
 (Python, OpenCV, torch and the model included). "s / pair" is detection of both images + matching +
 estimation, the model load (once per process) excluded and shown apart. The verdict columns run
-``epipolar.analyze`` on the same matches (the options of that method: the ``learned`` preset for
-XFeat) and count the pairs it calls reliable, and of those the ones whose pose is more than 10 deg off.
+``epipolar.analyze`` on the same matches (with that method's detector, budget and side) and count
+the pairs it calls reliable, and of those the ones whose pose is more than 10 deg off.
 
     .venv/bin/python benchmarks/learned.py [--data ../shared/data] [--max-pairs N] [--sets scannet ...]
-        [--seeds N] [--xfeat-sides 640 800 ...]
+        [--seeds N] [--xfeat-sides 640 800 ...] [--aliked-sides 640 800 ...]
 """
 
 from __future__ import annotations
@@ -36,19 +38,26 @@ WRONG_DEG = 10.0
 SIFT = "SIFT 4000 + ratio 0.8"
 
 
-def methods(xfeat_sides: list[int]) -> dict[str, tuple[str, int, int | None, dict]]:
+def methods(sides: dict[str, list[int]]) -> dict[str, tuple[str, int, int | None, dict]]:
     """label: (detector, budget, working side, AnalyzeOptions overrides of analyze on the same matches).
 
-    SIFT, then XFeat at the ``learned`` preset's side, then at each other side of ``xfeat_sides``.
+    SIFT, XFeat + LighterGlue at issue 16's recipe (4096 keypoints, 1024 px), ALIKED + LightGlue at
+    LightGlue's budget (2048) and 1024 px, then each detector at the other working sides of
+    ``sides`` (detector: sides). The ``learned`` preset is one of these rows.
     """
-    from epipolar.config import PRESETS
-
-    learned = PRESETS["learned"]
     out = {SIFT: ("sift", 4000, SIFT_SIDE, {"features": "sift", "max_features": 4000})}
-    for side in dict.fromkeys([learned.max_image_side, *xfeat_sides]):
-        label = f"XFeat {learned.max_features} + LighterGlue at {side} px"
-        out[label] = ("xfeat", learned.max_features, side, {"preset": "learned", "max_image_side": side})
+    for detector, matcher, budget in LEARNED:
+        for side in dict.fromkeys([LEARNED_SIDE, *sides.get(detector, [])]):
+            label = f"{LEARNED_NAMES[detector]} {budget} + {matcher} at {side} px"
+            options = {"features": detector, "max_features": budget, "max_image_side": side}
+            out[label] = (detector, budget, side, options)
     return out
+
+
+#: The learned detectors, their matcher and keypoint budget (the references' own).
+LEARNED = [("xfeat", "LighterGlue", 4096), ("aliked", "LightGlue", 2048)]
+LEARNED_NAMES = {"xfeat": "XFeat", "aliked": "ALIKED"}
+LEARNED_SIDE = 1024
 
 
 SETS = {
@@ -96,11 +105,11 @@ def run_method(name: str, method: tuple, data: str, max_pairs: int | None, seeds
 
     detector, budget, side, analyze_options = method
     load_s = 0.0
-    if detector == "xfeat":
-        from epipolar.learned.models import load_models
+    if detector in LEARNED_NAMES:
+        from epipolar.learned.models import load_aliked, load_models
 
         tic = time.perf_counter()
-        load_models()
+        (load_aliked if detector == "aliked" else load_models)()
         load_s = time.perf_counter() - tic
     out = {"errors": [], "seconds": [], "cpu": [], "reliable": 0, "reliable_wrong": 0, "matches": []}
     for pair in load_pairs(name, Path(data), max_pairs):
@@ -157,6 +166,7 @@ def main() -> None:
     parser.add_argument("--sets", nargs="+", choices=sorted(SETS), default=list(SETS))
     parser.add_argument("--seeds", type=int, default=1, help="RANSAC seeds 0 ... N-1 per pair")
     parser.add_argument("--xfeat-sides", nargs="*", type=int, default=[], help="more XFeat working sides")
+    parser.add_argument("--aliked-sides", nargs="*", type=int, default=[], help="more ALIKED working sides")
     args = parser.parse_args()
     print(
         "| set (pairs) | method | AUC@5 | AUC@10 | AUC@20 | median matches | s / pair | CPU s / pair | "
@@ -167,7 +177,8 @@ def main() -> None:
     summary = []
     for name in args.sets:
         rows = {}
-        for label, method in methods(args.xfeat_sides).items():
+        sides = {"xfeat": args.xfeat_sides, "aliked": args.aliked_sides}
+        for label, method in methods(sides).items():
             with ProcessPoolExecutor(1, mp_context=spawn) as pool:
                 job = pool.submit(run_method, name, method, str(args.data), args.max_pairs, args.seeds)
                 row = rows[label] = job.result()
@@ -179,12 +190,14 @@ def main() -> None:
                 f"{row['load_s']:.1f} | {row['peak_mb']:.0f} | {row['reliable']} | {row['reliable_wrong']} |",
                 flush=True,
             )
-        sift, xfeat = rows[SIFT], list(rows.values())[1]
-        summary.append(
-            f"{name}: AUC@5 XFeat - SIFT = {xfeat['auc'][0] - sift['auc'][0]:+.1f}, "
-            f"AUC@10 XFeat = {xfeat['auc'][1]:.1f}, time XFeat / SIFT = "
-            f"{np.mean(xfeat['seconds']) / np.mean(sift['seconds']):.1f}x"
-        )
+        sift = rows[SIFT]
+        for label, row in rows.items():
+            if label != SIFT:
+                summary.append(
+                    f"{name}, {label}: AUC@5 - SIFT = {row['auc'][0] - sift['auc'][0]:+.1f}, "
+                    f"AUC@10 = {row['auc'][1]:.1f}, time / SIFT = "
+                    f"{np.mean(row['seconds']) / np.mean(sift['seconds']):.1f}x"
+                )
     print()
     for line in summary:
         print(f"- {line}")

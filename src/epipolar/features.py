@@ -2,9 +2,9 @@
 
 Registries, not flags: ``DETECTORS`` maps a name to a factory, and every user-facing list of choices
 (CLI, options validation) is read from it. Images are converted to grayscale once, by the caller.
-``"xfeat"`` is learned (XFeat keypoints matched by LighterGlue, the optional ``learned`` extra): its
-code lives in ``epipolar.learned`` and is imported only when it is used, so torch is never loaded
-for the OpenCV detectors.
+``"xfeat"`` and ``"aliked"`` are learned (XFeat keypoints matched by LighterGlue, ALIKED keypoints
+by LightGlue: the optional ``learned`` extra): their code lives in ``epipolar.learned`` and is
+imported only when it is used, so torch is never loaded for the OpenCV detectors.
 """
 
 from __future__ import annotations
@@ -66,6 +66,7 @@ DETECTORS: dict[str, DetectorSpec] = {
     "akaze": DetectorSpec(_create_akaze, cv2.NORM_HAMMING),
     "asift": DetectorSpec(_create_asift, cv2.NORM_L2, simulated_views=True),
     "xfeat": DetectorSpec(None, cv2.NORM_L2, learned="lighterglue", descriptor_size=64),
+    "aliked": DetectorSpec(None, cv2.NORM_L2, learned="lightglue", descriptor_size=128),
 }
 
 
@@ -77,7 +78,7 @@ class Features:
         pts: (K, 2) float64 pixel (x, y) at the input image's resolution.
         descriptors: (K, D) uint8 (binary) or float32 descriptors.
         responses: (K,) detector response, larger is stronger.
-        sizes: (K,) keypoint diameter in px (input resolution); NaN for XFeat, which has no scale.
+        sizes: (K,) keypoint diameter in px (input resolution); NaN for the learned detectors (no scale).
         detector: registry name.
         scale: ``(sx, sy)``, pixels of the image the features were found in per input pixel
             (1, 1 at full resolution).
@@ -137,7 +138,7 @@ def detect(
     if min(gray.shape) < 2:  # OpenCV's pyramids assert on 1-pixel-thin images; nothing to detect there
         return _no_features(detector, image_size)
     if spec.learned is not None:
-        pts, descriptors, responses, sizes = _detect_learned(gray, max_features, mask)
+        pts, descriptors, responses, sizes = _detect_learned(gray, detector, max_features, mask)
     else:
         try:
             keypoints, descriptors = spec.create(max_features).detectAndCompute(gray, mask)
@@ -157,11 +158,14 @@ def detect(
     return Features(pts, descriptors, responses, sizes, detector, (float(sx), float(sy)), image_size)
 
 
-def _detect_learned(gray: np.ndarray, max_features: int, mask: np.ndarray | None = None):
-    from epipolar.learned.xfeat import detect as xfeat_detect
+def _detect_learned(gray: np.ndarray, detector: str, max_features: int, mask: np.ndarray | None = None):
+    if detector == "aliked":
+        from epipolar.learned.aliked import detect as learned_detect
+    else:
+        from epipolar.learned.xfeat import detect as learned_detect
 
-    pts, descriptors, scores = xfeat_detect(gray, max_features)
-    if mask is not None:  # XFeat takes no mask: drop its keypoints where the mask is zero
+    pts, descriptors, scores = learned_detect(gray, max_features)
+    if mask is not None:  # the networks take no mask: drop their keypoints where the mask is zero
         col = np.clip(np.rint(pts[:, 0]).astype(int), 0, gray.shape[1] - 1)
         row = np.clip(np.rint(pts[:, 1]).astype(int), 0, gray.shape[0] - 1)
         keep = mask[row, col] > 0
@@ -186,9 +190,9 @@ def match(
 ) -> Matches:
     """Match descriptors by brute force with Lowe's ratio test and optional mutual check.
 
-    Learned features (``"xfeat"``) are matched by their learned matcher instead (LighterGlue, whose
-    assignment is already mutual and confidence-filtered): ``ratio`` and ``cross_check`` do not apply
-    to them, ``distances`` are 1 - confidence and ``ratios`` NaN.
+    Learned features (``"xfeat"``, ``"aliked"``) are matched by their learned matcher instead
+    (LightGlue, whose assignment is already mutual and confidence-filtered): ``ratio`` and
+    ``cross_check`` do not apply to them, ``distances`` are 1 - confidence and ``ratios`` NaN.
 
     Args:
         features1, features2: keypoints of image 1 and image 2 (same detector).
@@ -347,16 +351,16 @@ def integer_l2_neighbours(d1: np.ndarray, d2: np.ndarray, mutual: bool = False):
 
 def _match_learned(features1: Features, features2: Features, top_k: int | None) -> Matches:
     from epipolar.learned import require
-    from epipolar.learned.lighterglue import match as lighterglue_match
+    from epipolar.learned.lightglue import match as lightglue_match
 
     require(f"detector={features1.detector!r}")
     matcher_name = DETECTORS[features1.detector].learned
     for name, f in (("features1", features1), ("features2", features2)):
         if f.image_size is None and len(f):
             raise InputError(f"{name}: expected the image size (width, height) for {matcher_name}, got None")
-    indices, scores = lighterglue_match(
+    indices, scores = lightglue_match(
         features1.pts, features1.descriptors, features1.image_size,
-        features2.pts, features2.descriptors, features2.image_size,
+        features2.pts, features2.descriptors, features2.image_size, features1.detector,
     )  # fmt: skip
     counts = {"keypoints1": len(features1), "keypoints2": len(features2), "candidates": int(len(indices))}
     if top_k is not None:

@@ -1,5 +1,6 @@
-"""LighterGlue matching of two images' XFeat features (LightGlue, Lindenberger et al. ICCV 2023, in the
-smaller configuration XFeat's authors trained for their descriptors)."""
+"""LightGlue matching of two images' learned features (Lindenberger et al., ICCV 2023): XFeat's by
+LighterGlue (the smaller configuration XFeat's authors trained for their descriptors), ALIKED's by
+LightGlue with its ALIKED weights."""
 
 from __future__ import annotations
 
@@ -16,14 +17,17 @@ def match(
     pts2: np.ndarray,
     descriptors2: np.ndarray,
     size2: tuple[int, int],
+    detector: str = "xfeat",
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Match two keypoint sets.
+    """Match two keypoint sets of one learned detector.
 
     Args:
         pts1, pts2: (K, 2) pixel (x, y) of each image; any resolution, as long as ``size`` is the
             same image's (LightGlue normalizes by the image size, so only their ratio matters).
-        descriptors1, descriptors2: (K, 64) float32 XFeat descriptors.
+        descriptors1, descriptors2: (K, D) float32 descriptors of ``detector``
+            (64 for XFeat, 128 for ALIKED).
         size1, size2: ``(width, height)`` of the images the points are in.
+        detector: ``"xfeat"`` (LighterGlue) or ``"aliked"`` (LightGlue).
 
     Returns:
         ``(indices, scores)``: (M, 2) int64 keypoint indices (image 1, image 2), each keypoint in at
@@ -32,11 +36,16 @@ def match(
     """
     import torch
 
-    from epipolar.learned.models import load_models
+    from epipolar.learned.models import load_aliked, load_models
 
     if len(pts1) == 0 or len(pts2) == 0:
         return np.zeros((0, 2), np.int64), np.zeros(0)
-    models = load_models()
+    if detector == "aliked":
+        models = load_aliked()
+        matcher = models.lightglue
+    else:
+        models = load_models()
+        matcher = models.lighterglue
     device = models.device
 
     def image(pts, descriptors, size):
@@ -46,9 +55,9 @@ def match(
             "image_size": torch.as_tensor([size], dtype=torch.float32, device=device),
         }
 
-    models.lighterglue.conf.filter_threshold = MIN_CONFIDENCE
+    matcher.conf.filter_threshold = MIN_CONFIDENCE
     with torch.inference_mode():
-        out = models.lighterglue(
+        out = matcher(
             {"image0": image(pts1, descriptors1, size1), "image1": image(pts2, descriptors2, size2)}
         )
     indices = out["matches"][0].cpu().numpy().astype(np.int64).reshape(-1, 2)
