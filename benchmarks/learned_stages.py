@@ -18,7 +18,8 @@ Columns, per pair (error = max(rotation, translation direction) in degrees, 180 
   subpixel=False)``), matched by our LighterGlue wrapper, into PoseLib (the refinement alone, against
   ``ours>PL``; ``grey>PL`` against ``whole>PL`` is the rest of the preprocessing: INTER_AREA against
   bilinear to a multiple of 32 and the pixel-centre mapping of the keypoints);
-- ``analyze``: ``epipolar.analyze(image1, image2, K1, K2, preset="learned", max_image_side=side)`` end
+- ``analyze``: ``epipolar.analyze(image1, image2, K1, K2, features="xfeat", max_features=4096,
+  max_image_side=side)`` end
   to end (its own matching and escalation); the error of ``result.pose`` whatever the verdict, with the
   verdict and the working side of the attempt it chose.
 
@@ -343,7 +344,8 @@ def main() -> None:
                 pair.image2,
                 pair.camera1,
                 pair.camera2,
-                preset="learned",
+                features="xfeat",
+                max_features=4096,
                 max_image_side=args.side,
             )
             pose = result.pose

@@ -340,18 +340,22 @@ def test_cli_analyze_with_xfeat_reports_the_matcher(extra, rendered_pair, tmp_pa
 
 def test_retry_switches_a_failed_classical_scannet_pair_to_the_learned_matcher(extra, shared_data):
     from epipolar.bench.datasets import scannet_pairs
+    from epipolar.config import PRESETS
 
+    preset = PRESETS["learned"]
     pair = scannet_pairs(shared_data / "pose" / "superglue_scannet_sample")[0]
     result = epipolar.analyze(pair.image1, pair.image2, pair.camera1, pair.camera2, retry=True)
     # The classical attempts (the first and its escalation), then the learned one (and its own).
     attempts = result.diagnosis.attempts
-    classical = [a for a in attempts if a["changes"].get("features") != "xfeat"]
-    learned = [a for a in attempts if a["changes"].get("features") == "xfeat"]
+    classical = [a for a in attempts if a["changes"].get("features") != preset.features]
+    learned = [a for a in attempts if a["changes"].get("features") == preset.features]
     assert classical and all(a["verdict"] == "unreliable" for a in classical)
-    assert learned[0]["changes"] == {"features": "xfeat", "max_features": 4096, "max_image_side": 1024}
+    expected = {"features": "aliked", "max_features": 2048, "max_image_side": 1024}
+    assert learned[0]["changes"] == expected == {k: getattr(preset, k) for k in expected}
     # The learned attempt wins here, and the result says which matcher produced it. Its pose is
-    # right (about 1.4 deg off) but a second motion is suspected: weak, which is what it says.
-    assert result.matches.matcher == "lighterglue" and result.inputs["options"]["features"] == "xfeat"
+    # right (a few degrees off) but E keeps too few of F's inliers (ScanNet's colour images are not
+    # undistorted): weak, which is what it says.
+    assert result.matches.matcher == "lightglue" and result.inputs["options"]["features"] == "aliked"
     assert result.verdict == "weak"
     # Few matches on this pair: equally valid preprocessing moves its error by degrees (docs/benchmarks.md).
     assert pose_error_deg(result.pose.R, result.pose.t, pair.R, pair.t) < 10.0

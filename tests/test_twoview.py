@@ -592,3 +592,19 @@ def test_twice_the_budget_only_at_full_resolution_when_an_image_filled_it(render
     assert richer(coarse, with_keypoints(4000), (size, size)) is None  # a finer side comes first
     top = AnalyzeOptions(max_image_side=None, max_features=32000)
     assert richer(top, with_keypoints(32000), (size, size)) is None
+
+
+def test_a_learned_matchers_finer_look_keeps_its_trained_budget():
+    from dataclasses import replace
+
+    from epipolar.config import PRESETS, AnalyzeOptions
+    from epipolar.escalation import finer, richer
+
+    sizes = ((4000, 3000), (4000, 3000))
+    learned = replace(PRESETS["learned"], max_image_side=1024)
+    assert finer(learned, sizes) == replace(learned, max_image_side=2048)  # more pixels, same keypoints
+    classical = AnalyzeOptions(max_image_side=1024, max_features=4000)
+    assert finer(classical, sizes) == replace(classical, max_image_side=2048, max_features=8000)
+    # At full resolution with its budget filled, no "richer" attempt either (the result is not read
+    # before the budget is, so None stands in for it).
+    assert richer(replace(learned, max_image_side=None), None, sizes) is None

@@ -242,9 +242,10 @@ PRESETS: dict[str, AnalyzeOptions] = {
     "fast": AnalyzeOptions(features="orb", max_features=2000, max_image_side=1024),
     # Best localization: SIFT on an image downscaled to 1600 px.
     "accurate": AnalyzeOptions(features="sift", max_features=8000, max_image_side=1600),
-    # XFeat + LighterGlue (the `learned` extra) at the budget and resolution its authors evaluate
-    # (4096 keypoints, VGA-to-1024 px images; Potje et al. 2024, sec. 4); see docs/benchmarks.md.
-    "learned": AnalyzeOptions(features="xfeat", max_features=4096, max_image_side=1024),
+    # ALIKED + LightGlue (the `learned` extra) at LightGlue's ALIKED budget (2048 keypoints) on the
+    # 1024 px copy of the pose benchmarks: of the learned matchers the one that measured best on every
+    # shared pose set, ScanNet above all (docs/benchmarks.md, "Session 8"); features="xfeat" is faster.
+    "learned": AnalyzeOptions(features="aliked", max_features=2048, max_image_side=1024),
 }
 
 

@@ -24,12 +24,14 @@ from typing import Any
 
 from epipolar.config import AnalyzeOptions
 from epipolar.diagnose.evidence import evidence_count
+from epipolar.features import DETECTORS
 from epipolar.results import Reason, TwoViewResult
 
 #: At most this many finer attempts after the first (512 -> 1024 px at the defaults): each costs about
 #: four times the first (SIFT works on the pixels, and doubles the image for its first octave).
 MAX_ESCALATIONS = 1
-#: Each finer attempt doubles the working side (4x the pixels) and the feature budget.
+#: Each finer attempt doubles the working side (4x the pixels) and the feature budget (not a learned
+#: matcher's: `_more_features`).
 SIDE_FACTOR = 2
 #: A value is near its bound when it lies within this many standard deviations of its own
 #: measurement noise (the usual 3-sigma band: a check that would flip under that noise is undecided).
@@ -172,11 +174,17 @@ def finer(opts: AnalyzeOptions, sizes: tuple[tuple[int, int], ...]) -> AnalyzeOp
     if opts.max_image_side is None or opts.max_image_side >= longest:
         return None
     side = opts.max_image_side * SIDE_FACTOR
-    return replace(
-        opts,
-        max_image_side=None if side >= longest else side,
-        max_features=min(opts.max_features * SIDE_FACTOR, MAX_FEATURES),
-    )
+    return replace(opts, max_image_side=None if side >= longest else side, max_features=_more_features(opts))
+
+
+def _more_features(opts: AnalyzeOptions) -> int:
+    """The budget of a finer attempt: twice as many, except for a learned matcher, whose budget is the
+    operating point it was trained at (LightGlue: 2048 ALIKED keypoints). Its attention grows with the
+    square of the keypoints, and ALIKED with 4096 measured worse on ScanNet than with 2048
+    (docs/benchmarks.md, "Session 8")."""
+    if DETECTORS[opts.features].learned is not None:
+        return opts.max_features
+    return min(opts.max_features * SIDE_FACTOR, MAX_FEATURES)
 
 
 def richer(
@@ -186,11 +194,12 @@ def richer(
     image filled its budget: the pixels are all used, the features are not. (The caller asks only
     when ``result`` still has a trigger.) Cheaper than a finer side: the same pixels, more kept.
     """
+    more = _more_features(last)
+    if finer(last, sizes) is not None or more <= last.max_features:
+        return None
     counts = result.matches.counts
     capped = max(counts.get("keypoints1", 0), counts.get("keypoints2", 0)) >= last.max_features
-    if finer(last, sizes) is not None or not capped or last.max_features >= MAX_FEATURES:
-        return None
-    return replace(last, max_features=min(last.max_features * SIDE_FACTOR, MAX_FEATURES))
+    return replace(last, max_features=more) if capped else None
 
 
 #: The affine-simulated variant of a detector (``epipolar.features``): SIFT's descriptor survives a
