@@ -9,7 +9,7 @@ direction) in degrees, a failure counts as 180; AUC at 5 / 10 / 20 deg. ``--seed
 pair's pose with RANSAC seeds 0 ... N-1 and shows the mean AUC over them with its range (min-max):
 the spread that sampling alone gives. ``--xfeat-sides`` / ``--aliked-sides`` add rows at other
 working sides (a sweep: on a set with few matches per pair, how much equivalent preprocessing moves
-the AUC).
+the AUC); ``--aliked-budgets`` rows with other keypoint budgets at 1024 px.
 
 Each (set, method) runs in a fresh process, so "peak MB" is that process's peak resident memory
 (Python, OpenCV, torch and the model included). "s / pair" is detection of both images + matching +
@@ -18,7 +18,7 @@ estimation, the model load (once per process) excluded and shown apart. The verd
 the pairs it calls reliable, and of those the ones whose pose is more than 10 deg off.
 
     .venv/bin/python benchmarks/learned.py [--data ../shared/data] [--max-pairs N] [--sets scannet ...]
-        [--seeds N] [--xfeat-sides 640 800 ...] [--aliked-sides 640 800 ...]
+        [--seeds N] [--xfeat-sides 640 800 ...] [--aliked-sides 640 800 ...] [--aliked-budgets 4096]
 """
 
 from __future__ import annotations
@@ -38,16 +38,23 @@ WRONG_DEG = 10.0
 SIFT = "SIFT 4000 + ratio 0.8"
 
 
-def methods(sides: dict[str, list[int]]) -> dict[str, tuple[str, int, int | None, dict]]:
+def methods(
+    sides: dict[str, list[int]], budgets: dict[str, list[int]] | None = None
+) -> dict[str, tuple[str, int, int | None, dict]]:
     """label: (detector, budget, working side, AnalyzeOptions overrides of analyze on the same matches).
 
     SIFT, XFeat + LighterGlue at issue 16's recipe (4096 keypoints, 1024 px), ALIKED + LightGlue at
     LightGlue's budget (2048) and 1024 px, then each detector at the other working sides of
-    ``sides`` (detector: sides). The ``learned`` preset is one of these rows.
+    ``sides`` (detector: sides) and at 1024 px with the other budgets of ``budgets``. The
+    ``learned`` preset is one of these rows.
     """
+    budgets = budgets or {}
     out = {SIFT: ("sift", 4000, SIFT_SIDE, {"features": "sift", "max_features": 4000})}
-    for detector, matcher, budget in LEARNED:
-        for side in dict.fromkeys([LEARNED_SIDE, *sides.get(detector, [])]):
+    for detector, matcher, default_budget in LEARNED:
+        variants = [(LEARNED_SIDE, default_budget)]
+        variants += [(side, default_budget) for side in sides.get(detector, [])]
+        variants += [(LEARNED_SIDE, budget) for budget in budgets.get(detector, [])]
+        for side, budget in dict.fromkeys(variants):
             label = f"{LEARNED_NAMES[detector]} {budget} + {matcher} at {side} px"
             options = {"features": detector, "max_features": budget, "max_image_side": side}
             out[label] = (detector, budget, side, options)
@@ -167,6 +174,7 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=1, help="RANSAC seeds 0 ... N-1 per pair")
     parser.add_argument("--xfeat-sides", nargs="*", type=int, default=[], help="more XFeat working sides")
     parser.add_argument("--aliked-sides", nargs="*", type=int, default=[], help="more ALIKED working sides")
+    parser.add_argument("--aliked-budgets", nargs="*", type=int, default=[], help="more ALIKED budgets")
     args = parser.parse_args()
     print(
         "| set (pairs) | method | AUC@5 | AUC@10 | AUC@20 | median matches | s / pair | CPU s / pair | "
@@ -178,7 +186,7 @@ def main() -> None:
     for name in args.sets:
         rows = {}
         sides = {"xfeat": args.xfeat_sides, "aliked": args.aliked_sides}
-        for label, method in methods(sides).items():
+        for label, method in methods(sides, {"aliked": args.aliked_budgets}).items():
             with ProcessPoolExecutor(1, mp_context=spawn) as pool:
                 job = pool.submit(run_method, name, method, str(args.data), args.max_pairs, args.seeds)
                 row = rows[label] = job.result()

@@ -1,7 +1,7 @@
 """On-disk feature cache: each image's keypoints and descriptors computed once, reused by every pair.
 
-Every detector is stored alike (XFeat's float descriptors as SIFT's), with the input image's size,
-which LighterGlue needs besides the keypoints and descriptors to match them.
+Every detector is stored alike (the learned detectors' float descriptors as SIFT's), with the input
+image's size, which LightGlue needs besides the keypoints and descriptors to match them.
 
 An entry is keyed by the SHA-256 of the image file's bytes and by the feature settings (detector,
 budget, working resolution), so a renamed copy hits and an edited image misses. Entries are written
@@ -75,7 +75,7 @@ class FeatureCache:
         try:
             with np.load(self.path(digest), allow_pickle=False) as data:
                 meta = json.loads(bytes(data["meta"]).decode("utf-8"))
-                # The image size is what a learned matcher (LighterGlue) normalizes the points by.
+                # The image size is what a learned matcher (LightGlue) normalizes the points by.
                 size = (int(meta["size"][0]), int(meta["size"][1]))
                 features = Features(
                     data["pts"],

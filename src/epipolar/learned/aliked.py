@@ -23,8 +23,10 @@ def detect(gray: np.ndarray, max_features: int) -> tuple[np.ndarray, np.ndarray,
 
     Args:
         gray: (H, W) uint8.
-        max_features: keep the ``max_features`` strongest score maxima (LightGlue's top-k mode; a
-            peak need not pass a score threshold).
+        max_features: keep the ``max_features`` strongest score maxima (top-k mode: a peak need
+            not pass a score threshold). LightGlue's default threshold mode (0.2) keeps far fewer on
+            low-texture indoor images (ScanNet: 400-1100 of 2048), and fewer keypoints matched worse
+            there (the closing note of session 8).
 
     Returns:
         ``(pts, descriptors, scores)``: (K, 2) float64 sub-pixel (x, y) of ``gray`` (pixel centres at
