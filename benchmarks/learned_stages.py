@@ -188,7 +188,7 @@ def whole_pixel_matches(pair, side: int):
     """Our detection without the sub-pixel refinement, our LighterGlue wrapper: (pts1, pts2) in
     working pixels and the per-image scales."""
     from epipolar.io.images import load_image
-    from epipolar.learned.lighterglue import match as lighterglue_match
+    from epipolar.learned.lightglue import match as lighterglue_match
     from epipolar.learned.xfeat import detect as xfeat_detect
     from epipolar.twoview import working_gray
 

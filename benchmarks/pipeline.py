@@ -125,7 +125,8 @@ STAGES = ("load", "detection", "matching", "estimation", "pose", "diagnosis")
 def _stages(result) -> dict[str, dict[str, float]]:
     """CPU seconds per stage of the first attempt and of the finer ones (0 when none ran)."""
     attempts = result.diagnosis.attempts
-    timed = [a["timings"] for a in attempts] if attempts else [result.timings]
+    # A retry's summary of an attempt has no timings; it counts as 0 there.
+    timed = [a.get("timings", {}) for a in attempts] if attempts else [result.timings]
     first = {stage: timed[0].get(stage, 0.0) for stage in STAGES}
     finer = {stage: sum(t.get(stage, 0.0) for t in timed[1:]) for stage in STAGES}
     return {"first": first, "finer": finer}

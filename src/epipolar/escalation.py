@@ -178,10 +178,12 @@ def finer(opts: AnalyzeOptions, sizes: tuple[tuple[int, int], ...]) -> AnalyzeOp
 
 
 def _more_features(opts: AnalyzeOptions) -> int:
-    """The budget of a finer attempt: twice as many, except for a learned matcher, whose budget is the
-    operating point it was trained at (LightGlue: 2048 ALIKED keypoints). Its attention grows with the
-    square of the keypoints, and ALIKED with 4096 measured worse on ScanNet than with 2048
-    (docs/benchmarks.md, "Session 8")."""
+    """The budget of a finer attempt: twice as many, except for a learned matcher, which keeps the
+    budget it was trained at (LightGlue: 2048 ALIKED keypoints). A cost decision: its attention grows
+    with the square of the keypoints (ScanNet at 1024 px: 4096 ALIKED keypoints take 2.2x the time of
+    2048 a pair), on top of the finer look's four times the pixels; whether twice the keypoints help
+    is not settled (docs/benchmarks.md, "Session 8": better on ScanNet at 1024 px, not measured on the
+    near sets)."""
     if DETECTORS[opts.features].learned is not None:
         return opts.max_features
     return min(opts.max_features * SIDE_FACTOR, MAX_FEATURES)
