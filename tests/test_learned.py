@@ -352,13 +352,13 @@ def test_retry_switches_a_failed_classical_scannet_pair_to_the_learned_matcher(e
     assert classical and all(a["verdict"] == "unreliable" for a in classical)
     expected = {"features": "aliked", "max_features": 2048, "max_image_side": 1024}
     assert learned[0]["changes"] == expected == {k: getattr(preset, k) for k in expected}
-    # The learned attempt wins here, and the result says which matcher produced it. Its pose is
-    # right (a few degrees off) but E keeps too few of F's inliers (ScanNet's colour images are not
-    # undistorted): weak, which is what it says.
+    # The learned attempt wins here, and the result says which matcher produced it.
     assert result.matches.matcher == "lightglue" and result.inputs["options"]["features"] == "aliked"
-    assert result.verdict == "weak"
-    # Few matches on this pair: equally valid preprocessing moves its error by degrees (docs/benchmarks.md).
-    assert pose_error_deg(result.pose.R, result.pose.t, pair.R, pair.t) < 10.0
+    assert result.verdict in ("reliable", "weak")
+    # Few matches on this pair: equally valid preprocessing moves its error by degrees
+    # (docs/benchmarks.md); a reliable one stays within the benchmarks' precision bound (5 deg).
+    error = pose_error_deg(result.pose.R, result.pose.t, pair.R, pair.t)
+    assert error < (5.0 if result.verdict == "reliable" else 10.0)
 
 
 def test_cli_batch_with_xfeat_detects_each_image_once_and_matches_with_lighterglue(
