@@ -113,10 +113,10 @@ def run_method(name: str, method: tuple, data: str, max_pairs: int | None, seeds
     detector, budget, side, analyze_options = method
     load_s = 0.0
     if detector in LEARNED_NAMES:
-        from epipolar.learned.models import load_aliked, load_models
+        from epipolar.learned.models import load_learned
 
         tic = time.perf_counter()
-        (load_aliked if detector == "aliked" else load_models)()
+        load_learned(detector)
         load_s = time.perf_counter() - tic
     out = {"errors": [], "seconds": [], "cpu": [], "reliable": 0, "reliable_wrong": 0, "matches": []}
     for pair in load_pairs(name, Path(data), max_pairs):

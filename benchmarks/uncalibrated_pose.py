@@ -22,7 +22,7 @@ import numpy as np
 import verdicts  # benchmarks/verdicts.py, beside this script
 
 from epipolar import analyze
-from epipolar.geometry import translation_error_deg
+from epipolar.geometry import epipoles, translation_error_deg
 
 
 def epipole_error_deg(case: verdicts.Case, F: np.ndarray) -> float:
@@ -32,8 +32,7 @@ def epipole_error_deg(case: verdicts.Case, F: np.ndarray) -> float:
 
 def epipole_error_from(K1, R, t, F: np.ndarray) -> float:
     """``epipole_error_deg`` from the GT K1 (3, 3) and ``cam2_from_cam1`` pose (R (3, 3), t (3,))."""
-    epipole = np.linalg.svd(np.asarray(F))[2][-1]
-    ray = np.linalg.solve(np.asarray(K1), epipole)
+    ray = np.linalg.solve(np.asarray(K1), epipoles(F)[0])
     centre = -np.asarray(R).T @ np.asarray(t)
     return float(translation_error_deg(ray, centre, up_to_sign=True))
 

@@ -9,6 +9,7 @@ imported only when it is used, so torch is never loaded for the OpenCV detectors
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -159,12 +160,9 @@ def detect(
 
 
 def _detect_learned(gray: np.ndarray, detector: str, max_features: int, mask: np.ndarray | None = None):
-    if detector == "aliked":
-        from epipolar.learned.aliked import detect as learned_detect
-    else:
-        from epipolar.learned.xfeat import detect as learned_detect
-
-    pts, descriptors, scores = learned_detect(gray, max_features)
+    # Each learned detector's code is the module of its name: epipolar.learned.xfeat, .aliked.
+    module = importlib.import_module(f"epipolar.learned.{detector}")
+    pts, descriptors, scores = module.detect(gray, max_features)
     if mask is not None:  # the networks take no mask: drop their keypoints where the mask is zero
         col = np.clip(np.rint(pts[:, 0]).astype(int), 0, gray.shape[1] - 1)
         row = np.clip(np.rint(pts[:, 1]).astype(int), 0, gray.shape[0] - 1)

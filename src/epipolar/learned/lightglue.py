@@ -36,17 +36,12 @@ def match(
     """
     import torch
 
-    from epipolar.learned.models import load_aliked, load_models
+    from epipolar.learned.models import load_learned
 
     if len(pts1) == 0 or len(pts2) == 0:
         return np.zeros((0, 2), np.int64), np.zeros(0)
-    if detector == "aliked":
-        models = load_aliked()
-        matcher = models.lightglue
-    else:
-        models = load_models()
-        matcher = models.lighterglue
-    device = models.device
+    models = load_learned(detector)
+    matcher, device = models.matcher, models.device
 
     def image(pts, descriptors, size):
         return {
